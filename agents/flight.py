@@ -1,0 +1,82 @@
+"""A simple flight for one drone: take off, fly to a target, hold there, land.
+
+``GotoFlight.update`` is driven by sim time [s] and the measured position [m] and velocity
+[m/s] (world frame); it returns the controller setpoint, or ``None`` for motors off on the ground.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from agents.control import Setpoint
+from agents.trajectory import Leg
+from common.config import ControlConfig, FlightConfig
+from common.messages import AgentMode, Vec3
+
+TOUCHDOWN_SPEED = 0.25  # m/s: slower than this, low enough, counts as landed
+
+
+@dataclass
+class GotoFlight:
+    """Take off vertically to the target's altitude, fly the straight leg to ``target``, hold it
+    for ``flight.hold_s`` within ``flight.arrive_radius_m`` (then ``arrived``), and land."""
+
+    target: Vec3
+    flight: FlightConfig
+    limits: ControlConfig
+    rest_height: float  # body centre above the ground when resting [m]
+    mode: AgentMode = AgentMode.IDLE
+    arrived: bool = False
+    _leg: Leg | None = None
+    _leg_t0: float = 0.0
+    _near_since: float | None = None
+
+    @property
+    def done(self) -> bool:
+        return self.mode is AgentMode.LANDED
+
+    def _begin(self, leg: Leg, mode: AgentMode, t: float) -> None:
+        self._leg, self._leg_t0, self.mode = leg, t, mode
+
+    def update(self, t: float, position: np.ndarray, velocity: np.ndarray) -> Setpoint | None:
+        f = self.flight
+        if self.mode is AgentMode.LANDED:
+            return None
+        if self._leg is None:
+            here = (float(position[0]), float(position[1]), float(position[2]))
+            top = (here[0], here[1], float(self.target[2]))
+            climb = min(f.cruise_speed_mps, self.limits.max_climb_mps)
+            self._begin(Leg(here, top, climb, f.cruise_accel_mps2), AgentMode.TAKEOFF, t)
+        leg = self._leg
+        assert leg is not None
+        elapsed = t - self._leg_t0
+        if self.mode is AgentMode.TAKEOFF and elapsed >= leg.duration:
+            cruise = Leg(leg.end, self.target, f.cruise_speed_mps, f.cruise_accel_mps2)
+            self._begin(cruise, AgentMode.FLYING, t)
+        elif self.mode is AgentMode.FLYING and elapsed >= leg.duration:
+            self.mode = AgentMode.HOLDING
+        elif self.mode is AgentMode.HOLDING:
+            self._hold(t, position)
+        elif self.mode is AgentMode.LANDING:
+            low = position[2] <= self.rest_height + f.landed_height_m
+            if low and float(np.linalg.norm(velocity)) < TOUCHDOWN_SPEED:
+                self.mode = AgentMode.LANDED
+                return None
+        assert self._leg is not None
+        return self._leg.at(t - self._leg_t0)
+
+    def _hold(self, t: float, position: np.ndarray) -> None:
+        f = self.flight
+        if float(np.linalg.norm(position - np.asarray(self.target))) > f.arrive_radius_m:
+            self._near_since = None
+            return
+        if self._near_since is None:
+            self._near_since = t
+        if t - self._near_since >= f.hold_s:
+            self.arrived = True
+            below = (self.target[0], self.target[1], self.rest_height - 0.05)
+            descent = min(f.cruise_speed_mps, self.limits.max_descent_mps)
+            self._begin(Leg(self.target, below, descent, f.cruise_accel_mps2),
+                        AgentMode.LANDING, t)

@@ -1,0 +1,110 @@
+"""The drone agent process: answers every state of its drone with a rotor command.
+
+The Zenoh callback only decodes and enqueues; ``step(state)`` runs the flight and the
+controller and publishes; ``run`` drains the inbox, always acting on the newest state.
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+import threading
+import time
+from enum import StrEnum
+
+import numpy as np
+
+from agents.control import Kinematics, PidState, control_step
+from agents.flight import GotoFlight
+from common.bus import Bus
+from common.config import MissionConfig
+from common.messages import AgentMode, AgentStatus, DroneState, RotorCommand, Vec3
+
+log = logging.getLogger(__name__)
+STATUS_EVERY = 24  # frames between status messages (2 Hz at 48 Hz)
+
+
+class Outcome(StrEnum):
+    ARRIVED = "arrived"
+    TIME_LIMIT = "time_limit"
+    WORLD_LOST = "world_lost"
+    STOPPED = "stopped"
+
+
+class AgentNode:
+    """Flies drone ``drone_id`` to ``target`` [m; world], holds, lands."""
+
+    def __init__(self, cfg: MissionConfig, bus: Bus, drone_id: str, target: Vec3) -> None:
+        self.cfg = cfg
+        self.bus = bus
+        self.drone_id = drone_id
+        self.flight = GotoFlight(target, cfg.flight, cfg.control, cfg.drone.height_m / 2)
+        self.pid = PidState()
+        self.dt = cfg.sim.steps_per_frame / cfg.sim.physics_hz
+        self.last_frame = -1
+        self.inbox: queue.SimpleQueue[DroneState] = queue.SimpleQueue()
+        keys = bus.keys
+        self._cmd = bus.publisher(keys.drone_cmd(drone_id))
+        self._status = bus.publisher(keys.drone_status(drone_id))
+        bus.subscribe(keys.drone_state(drone_id), DroneState, lambda _k, m: self.inbox.put(m))
+        self._token = bus.declare_token("agent", drone_id)  # last: we are ready to answer
+
+    def step(self, state: DroneState) -> None:
+        """Answer one frame's state with a rotor command (and now and then a status)."""
+        if state.frame <= self.last_frame:
+            return  # an old frame: already answered a newer one
+        self.last_frame = state.frame
+        kin = Kinematics.from_state(state.position, state.orientation, state.velocity,
+                                    state.angular_velocity)
+        before = self.flight.mode
+        sp = self.flight.update(state.sim_time, kin.position, kin.velocity)
+        if self.flight.mode is not before:
+            log.info("%s: %s at %.2f s, position %s", self.drone_id, self.flight.mode.value,
+                     state.sim_time, np.round(kin.position, 3))
+            if before is AgentMode.IDLE:
+                self.pid = PidState()
+        if sp is None:
+            rpm = (0.0, 0.0, 0.0, 0.0)
+        else:
+            out, self.pid = control_step(self.cfg.drone, self.cfg.control, kin, sp, self.pid,
+                                         self.dt)
+            rpm = tuple(float(w) for w in out)
+        self._cmd.put(RotorCommand(self.drone_id, state.frame, rpm))  # type: ignore[arg-type]
+        if state.frame % STATUS_EVERY == 0 or self.flight.done:
+            self._status.put(AgentStatus(self.drone_id, state.frame, state.sim_time,
+                                         self.flight.mode.value, self.flight.target,
+                                         self.flight.arrived))
+
+    def _newest(self, timeout: float) -> DroneState | None:
+        try:
+            state = self.inbox.get(timeout=timeout)
+        except queue.Empty:
+            return None
+        while True:
+            try:
+                state = self.inbox.get_nowait()
+            except queue.Empty:
+                return state
+
+    def run(self, stop: threading.Event) -> Outcome:
+        """Fly until landed after arriving, the sim-time limit, the world's loss, or ``stop``."""
+        limit = self.cfg.flight.time_limit_s
+        first_wait = self.cfg.sim.startup_timeout_s + self.cfg.flight.world_timeout_s
+        heard = time.monotonic()
+        while not stop.is_set():
+            state = self._newest(0.1)
+            if state is None:
+                quiet = time.monotonic() - heard
+                if quiet > (first_wait if self.last_frame < 0 else self.cfg.flight.world_timeout_s):
+                    log.error("%s: no state from the world for %.1f s", self.drone_id, quiet)
+                    return Outcome.WORLD_LOST
+                continue
+            heard = time.monotonic()
+            self.step(state)
+            if self.flight.done and self.flight.arrived:
+                return Outcome.ARRIVED
+            if state.sim_time > limit:
+                log.error("%s: not done after %.1f s of sim time (mode %s)", self.drone_id,
+                          limit, self.flight.mode.value)
+                return Outcome.TIME_LIMIT
+        return Outcome.STOPPED

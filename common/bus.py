@@ -1,0 +1,165 @@
+"""The one place zenoh is imported: sessions, typed publishers, validating subscribers, presence.
+
+Callbacks only decode, validate and hand the message to a sink (normally a queue's ``put``);
+the node's own loop does the work. A message that fails validation is logged (rate-limited),
+counted per subscription in ``Bus.dropped`` and dropped.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import threading
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass
+from enum import StrEnum
+from pathlib import Path
+from typing import Any, TypeVar
+
+import zenoh
+
+from common.codec import DecodeError, decode, encode
+from common.keys import Keys
+
+log = logging.getLogger(__name__)
+T = TypeVar("T")
+
+
+class BusMode(StrEnum):
+    PEER = "peer"
+    CLIENT = "client"
+    ROUTER = "router"
+
+
+@dataclass(frozen=True)
+class BusConfig:
+    """How a process joins the Zenoh network. The default is an isolated loopback peer:
+    no multicast scouting, no listener; give ``connect``/``listen`` endpoints to join others."""
+
+    mode: BusMode = BusMode.PEER
+    listen: tuple[str, ...] = ()
+    connect: tuple[str, ...] = ()
+    config_file: Path | None = None
+
+
+def add_bus_arguments(parser: argparse.ArgumentParser) -> None:
+    """The connection flags every process accepts."""
+    g = parser.add_argument_group("zenoh")
+    g.add_argument("--mode", type=BusMode, choices=list(BusMode), default=BusMode.PEER,
+                   help="zenoh session mode (default: peer)")
+    g.add_argument("--connect", action="append", default=[], metavar="ENDPOINT",
+                   help="endpoint to connect to, e.g. tcp/127.0.0.1:7447 (repeatable)")
+    g.add_argument("--listen", action="append", default=[], metavar="ENDPOINT",
+                   help="endpoint to listen on, e.g. tcp/127.0.0.1:0 (repeatable)")
+    g.add_argument("--zenoh-config", type=Path, default=None, metavar="FILE",
+                   help="a zenoh JSON5 configuration file; the flags above override it")
+
+
+def bus_config_from_args(args: argparse.Namespace) -> BusConfig:
+    return BusConfig(mode=args.mode, listen=tuple(args.listen), connect=tuple(args.connect),
+                     config_file=args.zenoh_config)
+
+
+def zenoh_config(cfg: BusConfig) -> zenoh.Config:
+    """Translate ``cfg`` into a ``zenoh.Config`` (multicast scouting always off)."""
+    conf = zenoh.Config.from_file(str(cfg.config_file)) if cfg.config_file else zenoh.Config()
+    conf.insert_json5("mode", json.dumps(str(cfg.mode)))
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    if cfg.listen or not cfg.config_file:
+        conf.insert_json5("listen/endpoints", json.dumps(list(cfg.listen)))
+    if cfg.connect or not cfg.config_file:
+        conf.insert_json5("connect/endpoints", json.dumps(list(cfg.connect)))
+    return conf
+
+
+class Publisher:
+    """Publishes messages of one key."""
+
+    def __init__(self, pub: zenoh.Publisher) -> None:
+        self._pub = pub
+
+    def put(self, msg: Any) -> None:
+        self._pub.put(encode(msg))
+
+    @property
+    def matched(self) -> bool:
+        return bool(self._pub.matching_status.matching)
+
+
+class Bus:
+    """One Zenoh session of one process in one mission."""
+
+    def __init__(self, cfg: BusConfig, keys: Keys, name: str) -> None:
+        self.keys = keys
+        self.name = name
+        self.dropped: Counter[str] = Counter()
+        self._lock = threading.Lock()
+        self.session = zenoh.open(zenoh_config(cfg))
+
+    def __enter__(self) -> Bus:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        self.session.close()
+
+    def publisher(self, key: str, *, reliable: bool = True) -> Publisher:
+        """A publisher on ``key``; ``reliable`` blocks rather than drops when congested."""
+        cc = zenoh.CongestionControl.BLOCK if reliable else zenoh.CongestionControl.DROP
+        return Publisher(self.session.declare_publisher(
+            key, encoding=zenoh.Encoding("application/msgpack"), congestion_control=cc,
+            express=True))
+
+    def subscribe(self, key_expr: str, cls: type[T], sink: Callable[[str, T], None]) -> None:
+        """Deliver every valid ``cls`` message on ``key_expr`` as ``sink(key, msg)``."""
+        id_field = getattr(cls, "KEY_ID_FIELD", "")
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            key = str(sample.key_expr)
+            try:
+                if sample.kind != zenoh.SampleKind.PUT:
+                    raise DecodeError("a delete where a message was expected")
+                msg = decode(cls, sample.payload.to_bytes())
+                if id_field:
+                    expected = self.keys.drone_id_of(key)
+                    if getattr(msg, id_field) != expected:
+                        raise DecodeError(f"{id_field} {getattr(msg, id_field)!r} does not "
+                                          f"match the key's drone {expected!r}")
+            except DecodeError as exc:
+                self.reject(key_expr, key, str(exc))
+                return
+            sink(key, msg)
+
+        self.session.declare_subscriber(key_expr, on_sample)
+
+    def reject(self, counter: str, key: str, reason: str) -> None:
+        """Count and log (rate-limited) one dropped message."""
+        with self._lock:
+            self.dropped[counter] += 1
+            n = self.dropped[counter]
+        if n <= 5 or n % 1000 == 0:
+            log.warning("%s: dropped message #%d on %s: %s", self.name, n, key, reason)
+
+    def declare_token(self, role: str, node_id: str) -> zenoh.LivelinessToken:
+        """Announce this process as ``alive/<role>/<node_id>`` for as long as the session lives."""
+        return self.session.liveliness().declare_token(self.keys.alive(role, node_id))
+
+    def watch_alive(self, key_expr: str, sink: Callable[[str, bool], None]) -> None:
+        """Call ``sink(node_id, present)`` as liveliness tokens on ``key_expr`` come and go,
+        starting with the ones already present."""
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            sink(Keys.last_chunk(str(sample.key_expr)), sample.kind == zenoh.SampleKind.PUT)
+
+        self.session.liveliness().declare_subscriber(key_expr, on_sample, history=True)
+
+
+def serve_router(cfg: BusConfig, stop: threading.Event) -> None:
+    """Run a Zenoh router (a session in router mode) until ``stop`` is set."""
+    with zenoh.open(zenoh_config(BusConfig(BusMode.ROUTER, cfg.listen, cfg.connect,
+                                           cfg.config_file))):
+        stop.wait()

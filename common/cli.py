@@ -1,0 +1,58 @@
+"""Command-line options shared by every process: the mission and its configuration."""
+
+from __future__ import annotations
+
+import argparse
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from common.config import ConfigError, MissionConfig, load_config
+
+
+def _override(text: str) -> tuple[str, Any]:
+    key, sep, raw = text.partition("=")
+    if not sep or not key:
+        raise argparse.ArgumentTypeError(f"expected FIELD=VALUE, got {text!r}")
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw  # a bare string
+    return key.strip(), value
+
+
+def vec3(text: str) -> tuple[float, float, float]:
+    """Parse ``x,y,z`` [m]."""
+    try:
+        x, y, z = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected x,y,z in metres, got {text!r}") from None
+    return x, y, z
+
+
+def add_mission_arguments(parser: argparse.ArgumentParser) -> None:
+    g = parser.add_argument_group("mission")
+    g.add_argument("--mission", default=None, help="mission name: the bus key prefix sar/<name>/")
+    g.add_argument("--config", type=Path, default=None, metavar="FILE",
+                   help="mission configuration (TOML)")
+    g.add_argument("--drones", type=int, default=None, help="number of scout drones")
+    g.add_argument("--realtime", nargs="?", type=float, const=1.0, default=None,
+                   metavar="FACTOR", help="pace the world to wall clock x FACTOR, not lockstep")
+    g.add_argument("--set", action="append", type=_override, default=[], metavar="FIELD=VALUE",
+                   help="override one configuration field, e.g. sim.cmd_timeout_s=0.2")
+
+
+def mission_config_from_args(args: argparse.Namespace) -> MissionConfig:
+    """Build and validate the configuration; raises ``ConfigError`` naming the bad field."""
+    overrides: dict[str, Any] = dict(args.set)
+    if args.mission is not None:
+        overrides["name"] = args.mission
+    if args.drones is not None:
+        overrides["drones"] = args.drones
+    if args.realtime is not None:
+        overrides["sim.lockstep"] = False
+        overrides["sim.realtime_factor"] = args.realtime
+    return load_config(args.config, overrides)
+
+
+__all__ = ["ConfigError", "add_mission_arguments", "mission_config_from_args", "vec3"]

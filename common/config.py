@@ -1,0 +1,205 @@
+"""Mission configuration: frozen dataclasses with their defaults, loaded from TOML once.
+
+``load_config(path, overrides)`` reads an optional TOML file whose tables mirror the dataclasses
+(``[sim]``, ``[drone]``, ``[control]``, ...), applies dotted overrides (``{"sim.lockstep": False}``)
+and validates every value against its type and allowed range. A bad value raises ``ConfigError``
+naming the field. Nothing below a process's ``__main__`` reads files or argv.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+import typing
+from dataclasses import dataclass, field, fields, is_dataclass
+from pathlib import Path
+from typing import Any
+
+from common.keys import valid_name
+
+
+class ConfigError(ValueError):
+    """An invalid configuration value; the message names the field and what is allowed."""
+
+
+def _num(default: float, lo: float, hi: float) -> Any:
+    return field(default=default, metadata={"range": (lo, hi)})
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """The world's clock and lockstep protocol."""
+
+    physics_hz: int = _num(240, 60, 2000)
+    steps_per_frame: int = _num(5, 1, 50)  # physics steps per control frame (240/5 = 48 Hz)
+    lockstep: bool = True
+    realtime_factor: float = _num(1.0, 0.01, 1000.0)  # real-time mode only: sim s per wall s
+    cmd_timeout_s: float = _num(0.5, 0.001, 60.0)  # wall-clock bound on waiting for a command
+    stale_frames: int = _num(2, 0, 100)  # frames a drone keeps its last command before failsafe
+    startup_timeout_s: float = _num(30.0, 0.0, 600.0)  # wall s the world waits for its agents
+    max_sim_time_s: float = _num(3600.0, 0.1, 1e6)
+    failsafe_hold_s: float = _num(2.0, 0.0, 60.0)  # sim s of hover before the failsafe descends
+    failsafe_descent_mps: float = _num(0.3, 0.05, 2.0)
+
+    @property
+    def frame_hz(self) -> float:
+        return self.physics_hz / self.steps_per_frame
+
+
+@dataclass(frozen=True)
+class DroneParams:
+    """A Crazyflie 2.x-class quadrotor in X configuration (SI units, RPM for rotor speed)."""
+
+    mass_kg: float = _num(0.027, 0.001, 100.0)
+    arm_m: float = _num(0.0397, 0.001, 10.0)  # centre to rotor axis
+    ixx: float = _num(1.4e-5, 1e-9, 100.0)  # kg m^2
+    iyy: float = _num(1.4e-5, 1e-9, 100.0)
+    izz: float = _num(2.17e-5, 1e-9, 100.0)
+    kf: float = _num(3.16e-10, 1e-15, 1.0)  # N / RPM^2
+    km: float = _num(7.94e-12, 1e-17, 1.0)  # N m / RPM^2
+    thrust_to_weight: float = _num(2.25, 1.05, 10.0)
+    radius_m: float = _num(0.06, 0.005, 5.0)  # collision radius of the body
+    height_m: float = _num(0.025, 0.001, 5.0)  # collision height of the body
+    gravity: float = _num(9.8, 0.1, 100.0)  # m/s^2
+
+    @property
+    def max_rpm(self) -> float:
+        return math.sqrt(self.thrust_to_weight * self.mass_kg * self.gravity / (4 * self.kf))
+
+    @property
+    def hover_rpm(self) -> float:
+        return math.sqrt(self.mass_kg * self.gravity / (4 * self.kf))
+
+
+@dataclass(frozen=True)
+class ControlConfig:
+    """Gains [1/s, 1/s^2] and limits of the cascaded flight controller (``agents.control``)."""
+
+    pos_gain: float = _num(1.6, 0.0, 100.0)  # velocity setpoint per metre of position error
+    vel_gain: float = _num(5.0, 0.0, 100.0)  # acceleration per m/s of velocity error
+    vel_int_gain: float = _num(2.0, 0.0, 100.0)
+    vel_int_limit: float = _num(2.0, 0.0, 100.0)  # m/s^2 the integrator may contribute
+    att_natural_hz: float = _num(2.6, 0.1, 50.0)  # attitude loop natural frequency [Hz]
+    att_damping: float = _num(0.9, 0.1, 5.0)
+    yaw_natural_hz: float = _num(1.0, 0.05, 50.0)
+    max_speed_mps: float = _num(3.0, 0.1, 50.0)  # horizontal
+    max_climb_mps: float = _num(1.0, 0.05, 20.0)
+    max_descent_mps: float = _num(0.6, 0.05, 20.0)
+    max_accel_mps2: float = _num(3.0, 0.1, 50.0)  # horizontal, also bounded by max tilt
+    max_tilt_deg: float = _num(25.0, 1.0, 80.0)
+
+
+@dataclass(frozen=True)
+class FlightConfig:
+    """How an agent flies a simple mission: take off, go to a target, hold, land."""
+
+    cruise_speed_mps: float = _num(1.0, 0.05, 20.0)
+    cruise_accel_mps2: float = _num(1.0, 0.05, 20.0)
+    arrive_radius_m: float = _num(0.1, 0.01, 10.0)
+    hold_s: float = _num(2.0, 0.0, 600.0)
+    time_limit_s: float = _num(60.0, 1.0, 1e6)  # sim s before the agent gives up
+    landed_height_m: float = _num(0.03, 0.0, 1.0)  # body centre above ground when landed
+    world_timeout_s: float = _num(10.0, 0.1, 600.0)  # wall s without state before giving up
+
+
+@dataclass(frozen=True)
+class MissionConfig:
+    """Everything one mission is configured with."""
+
+    name: str = "default"
+    drones: int = _num(1, 1, 64)
+    seed: int = _num(0, 0, 2**32 - 1)
+    sim: SimConfig = field(default_factory=SimConfig)
+    drone: DroneParams = field(default_factory=DroneParams)
+    control: ControlConfig = field(default_factory=ControlConfig)
+    flight: FlightConfig = field(default_factory=FlightConfig)
+
+    def __post_init__(self) -> None:
+        if not valid_name(self.name):
+            raise ConfigError(f"name: {self.name!r} must be 1-64 letters, digits, '_' or '-'")
+
+    @property
+    def drone_ids(self) -> tuple[str, ...]:
+        return tuple(f"d{i + 1}" for i in range(self.drones))
+
+
+def _coerce(value: Any, hint: Any, name: str, meta: typing.Mapping[str, Any]) -> Any:
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{name}: expected true or false, got {value!r}")
+        return value
+    if hint in (int, float):
+        ok = isinstance(value, int | float) and not isinstance(value, bool)
+        if hint is int and ok and not float(value).is_integer():
+            ok = False
+        if not ok or not math.isfinite(value):
+            raise ConfigError(f"{name}: expected {'an integer' if hint is int else 'a number'}, "
+                              f"got {value!r}")
+        value = hint(value)
+        lo, hi = meta.get("range", (-math.inf, math.inf))
+        if not lo <= value <= hi:
+            raise ConfigError(f"{name}: {value} is outside the allowed range [{lo:g}, {hi:g}]")
+        return value
+    if hint is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{name}: expected a string, got {value!r}")
+        return value
+    raise TypeError(f"config cannot handle {hint!r} of {name}")
+
+
+def build(cls: type, table: typing.Mapping[str, Any], prefix: str = "") -> Any:
+    """Build dataclass ``cls`` from a (nested) mapping, validating every value."""
+    hints = typing.get_type_hints(cls)
+    known = {f.name: f for f in fields(cls)}
+    for key in table:
+        if key not in known:
+            raise ConfigError(f"{prefix}{key}: unknown field (known: {', '.join(known)})")
+    values = {}
+    for name, f in known.items():
+        if name not in table:
+            continue
+        hint, value = hints[name], table[name]
+        if is_dataclass(hint):
+            if not isinstance(value, dict):
+                raise ConfigError(f"{prefix}{name}: expected a table")
+            values[name] = build(hint, value, f"{prefix}{name}.")
+        else:
+            values[name] = _coerce(value, hint, f"{prefix}{name}", f.metadata)
+    try:
+        return cls(**values)
+    except ConfigError as exc:
+        raise ConfigError(f"{prefix}{exc}") from None
+
+
+def _nest(overrides: typing.Mapping[str, Any]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for dotted, value in overrides.items():
+        *parents, leaf = dotted.split(".")
+        node = out
+        for p in parents:
+            node = node.setdefault(p, {})
+        node[leaf] = value
+    return out
+
+
+def _merge(base: dict[str, Any], top: dict[str, Any]) -> dict[str, Any]:
+    merged = dict(base)
+    for k, v in top.items():
+        merged[k] = _merge(merged[k], v) if isinstance(v, dict) and isinstance(
+            merged.get(k), dict) else v
+    return merged
+
+
+def load_config(path: Path | None = None,
+                overrides: typing.Mapping[str, Any] | None = None) -> MissionConfig:
+    """Read ``path`` (TOML, optional), apply dotted ``overrides`` and validate."""
+    table: dict[str, Any] = {}
+    if path is not None:
+        try:
+            table = tomllib.loads(Path(path).read_text())
+        except OSError as exc:
+            raise ConfigError(f"config file {path}: {exc.strerror}") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(f"config file {path}: {exc}") from None
+    table = _merge(table, _nest(overrides or {}))
+    return build(MissionConfig, table)

@@ -1,0 +1,67 @@
+"""Bus key builders. Every key lives under ``sar/<mission>/``; nodes never spell one."""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+ROOT = "sar"
+_CHUNK = re.compile(r"^[A-Za-z0-9_\-]{1,64}$")
+
+
+def valid_name(name: str) -> bool:
+    """True when ``name`` is usable as one key chunk (a mission name, a drone id, a role)."""
+    return bool(_CHUNK.match(name))
+
+
+@dataclass(frozen=True)
+class Keys:
+    """The key space of one mission."""
+
+    mission: str
+
+    def __post_init__(self) -> None:
+        if not valid_name(self.mission):
+            raise ValueError(f"mission name {self.mission!r} must match {_CHUNK.pattern}")
+
+    @property
+    def prefix(self) -> str:
+        return f"{ROOT}/{self.mission}"
+
+    def drone_state(self, drone_id: str) -> str:
+        return f"{self.prefix}/drone/{drone_id}/state"
+
+    def drone_cmd(self, drone_id: str) -> str:
+        return f"{self.prefix}/drone/{drone_id}/cmd"
+
+    def drone_status(self, drone_id: str) -> str:
+        return f"{self.prefix}/drone/{drone_id}/status"
+
+    def all_drones(self, topic: str) -> str:
+        """Key expression matching ``topic`` (e.g. ``"cmd"``) of every drone."""
+        return f"{self.prefix}/drone/*/{topic}"
+
+    @property
+    def world_event(self) -> str:
+        return f"{self.prefix}/world/event"
+
+    def alive(self, role: str, node_id: str) -> str:
+        """Liveliness token of one process."""
+        return f"{self.prefix}/alive/{role}/{node_id}"
+
+    def all_alive(self, role: str = "*") -> str:
+        return f"{self.prefix}/alive/{role}/*"
+
+    def drone_id_of(self, key: str) -> str | None:
+        """The drone id inside a ``drone/<id>/...`` key of this mission, else None."""
+        parts = key.split("/")
+        head = self.prefix.split("/")
+        if parts[: len(head)] != head or len(parts) < len(head) + 3:
+            return None
+        if parts[len(head)] != "drone":
+            return None
+        return parts[len(head) + 1]
+
+    @staticmethod
+    def last_chunk(key: str) -> str:
+        return key.rsplit("/", 1)[-1]

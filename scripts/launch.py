@@ -1,0 +1,268 @@
+"""Start every process of a mission on this machine, watch them, stop them all cleanly.
+
+Run through ``scripts/run_swarm.sh``. Children are separate commands (never forked after a
+Zenoh session is open: this launcher opens none). Their output goes to ``<run-dir>/<name>.log``;
+``<run-dir>/processes.json`` lists role, id and pid of each. The launcher exits 0 when every
+drone has done its flight, non-zero naming the process that failed, and on SIGINT/SIGTERM stops
+every child (SIGTERM, then SIGKILL after a grace period) before it exits.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ctypes
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from datetime import datetime
+from enum import StrEnum
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from common.cli import add_mission_arguments, mission_config_from_args, vec3  # noqa: E402
+from common.config import ConfigError, MissionConfig  # noqa: E402
+from common.process import (  # noqa: E402
+    EXIT_FAILED,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_TIMEOUT,
+    EXIT_USAGE,
+)
+
+GRACE_S = 5.0
+TARGET_SPACING_M = 0.5  # drone i flies to --goto + (i * spacing, 0, 0)
+EXIT_MEANING = {EXIT_USAGE: "bad usage or configuration", EXIT_TIMEOUT: "sim-time limit reached",
+                4: "lost the world", 130: "interrupted", -9: "killed", -15: "terminated"}
+
+
+class Layout(StrEnum):
+    """How the processes join one Zenoh network on loopback (see README, "Bus layout")."""
+
+    PEER = "peer"  # every process a peer that also listens; gossip links them all directly
+    ROUTER = "router"  # a router process, every other process its client
+
+
+@dataclass
+class Child:
+    role: str
+    id: str
+    argv: list[str]
+    proc: subprocess.Popen | None = field(default=None, repr=False)
+    log: Path | None = None
+
+    @property
+    def name(self) -> str:
+        return self.role if self.role == self.id else f"{self.role}-{self.id}"
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def bus_args(layout: Layout, port: int, hub: bool) -> list[str]:
+    """Zenoh flags of one process: the hub listens on ``port``, the others join it."""
+    endpoint = f"tcp/127.0.0.1:{port}"
+    if layout is Layout.ROUTER:
+        return ["--mode", "client", "--connect", endpoint]
+    if hub:
+        return ["--listen", endpoint]
+    return ["--listen", "tcp/127.0.0.1:0", "--connect", endpoint]
+
+
+def plan_children(cfg: MissionConfig, mission_args: list[str], goto: tuple[float, float, float],
+                  layout: Layout, port: int, gui: bool = False) -> list[Child]:
+    """The processes of one mission, in start order."""
+    py = [sys.executable, "-m"]
+    children = []
+    if layout is Layout.ROUTER:
+        children.append(Child("router", "router", [*py, "common.router", "--listen",
+                                                    f"tcp/127.0.0.1:{port}"]))
+    children.append(Child("world", "world", [*py, "world", *mission_args,
+                                             *(["--gui"] if gui else []),
+                                             *bus_args(layout, port, hub=True)]))
+    for i, drone in enumerate(cfg.drone_ids):
+        target = f"{goto[0] + TARGET_SPACING_M * i},{goto[1]},{goto[2]}"
+        children.append(Child("agent", drone, [*py, "agents", "--id", drone, "--goto", target,
+                                               *mission_args, *bus_args(layout, port, False)]))
+    return children
+
+
+def _die_with_parent() -> None:
+    """In the child, before exec: get SIGTERM if the launcher dies (Linux)."""
+    try:
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except OSError:
+        pass
+
+
+class Supervisor:
+    """Starts children, reports their fate, and stops them all."""
+
+    def __init__(self, run_dir: Path) -> None:
+        self.run_dir = run_dir
+        self.children: list[Child] = []
+        self.stopping = False
+
+    def start(self, child: Child) -> None:
+        child.log = self.run_dir / f"{child.name}.log"
+        with child.log.open("wb") as out:
+            child.proc = subprocess.Popen(child.argv, stdout=out, stderr=subprocess.STDOUT,
+                                          stdin=subprocess.DEVNULL, cwd=ROOT,
+                                          preexec_fn=_die_with_parent)
+        self.children.append(child)
+        self._write_manifest()
+
+    def _write_manifest(self) -> None:
+        rows = [{"role": c.role, "id": c.id, "pid": c.proc.pid if c.proc else None,
+                 "log": str(c.log)} for c in self.children]
+        tmp = self.run_dir / "processes.json.tmp"
+        tmp.write_text(json.dumps(rows, indent=2))
+        tmp.replace(self.run_dir / "processes.json")
+
+    def stop_all(self) -> None:
+        """SIGTERM every running child, wait up to ``GRACE_S``, SIGKILL what is left."""
+        self.stopping = True
+        alive = [c for c in self.children if c.proc and c.proc.poll() is None]
+        for c in reversed(alive):
+            c.proc.send_signal(signal.SIGTERM)  # type: ignore[union-attr]
+        deadline = time.monotonic() + GRACE_S
+        for c in alive:
+            try:
+                c.proc.wait(max(0.0, deadline - time.monotonic()))  # type: ignore[union-attr]
+            except subprocess.TimeoutExpired:
+                print(f"launcher: {c.name} did not stop in {GRACE_S:.0f} s; killing it",
+                      file=sys.stderr)
+                c.proc.kill()  # type: ignore[union-attr]
+                c.proc.wait()  # type: ignore[union-attr]
+
+
+def describe_exit(code: int) -> str:
+    meaning = EXIT_MEANING.get(code)
+    return f"exit status {code}" + (f" ({meaning})" if meaning else "")
+
+
+def tail(path: Path | None, lines: int = 15) -> str:
+    if path is None or not path.exists():
+        return ""
+    return "\n".join("    " + line for line in path.read_text(errors="replace").splitlines()[-lines:])
+
+
+def watch(sup: Supervisor, children: list[Child]) -> int:
+    """Wait until every agent is done or something fails; return the launcher's exit status."""
+    agents = [c for c in children if c.role == "agent"]
+    others = [c for c in children if c.role != "agent"]
+    done: set[str] = set()
+    while len(done) < len(agents):
+        for c in agents:
+            code = c.proc.poll() if c.proc else None
+            if code is None or c.name in done:
+                continue
+            if code != EXIT_OK:
+                print(f"launcher: {c.name} failed: {describe_exit(code)}; see {c.log}\n"
+                      f"{tail(c.log)}", file=sys.stderr)
+                return EXIT_TIMEOUT if code == EXIT_TIMEOUT else EXIT_FAILED
+            done.add(c.name)
+            print(f"launcher: {c.id} finished its flight ({len(done)}/{len(agents)})")
+        for c in others:
+            code = c.proc.poll() if c.proc else None
+            if code is not None:
+                print(f"launcher: {c.name} stopped unexpectedly: {describe_exit(code)}; see "
+                      f"{c.log}\n{tail(c.log)}", file=sys.stderr)
+                return EXIT_FAILED
+        time.sleep(0.05)
+    return EXIT_OK
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(
+        prog="scripts/run_swarm.sh",
+        description="Run a mission: the world and every drone agent as separate processes.")
+    add_mission_arguments(parser)
+    parser.add_argument("--goto", type=vec3, default=(5.0, 5.0, 2.0), metavar="X,Y,Z",
+                        help="each drone takes off, flies there (drone i shifted by "
+                             f"{TARGET_SPACING_M} m x i along x), holds and lands "
+                             "(default 5,5,2)")
+    parser.add_argument("--time-limit", type=float, default=None, metavar="SECONDS",
+                        help="sim seconds the flight may take before it counts as failed")
+    parser.add_argument("--layout", type=Layout, choices=list(Layout), default=Layout.PEER,
+                        help="Zenoh layout on loopback (default: peer; see README)")
+    parser.add_argument("--gui", action="store_true", help="open PyBullet's 3D window")
+    parser.add_argument("--run-dir", type=Path, default=None,
+                        help="where logs and results go (default: runs/<time>-<mission>)")
+    parser.add_argument("--no-dashboard", action="store_true",
+                        help="no live terminal view; plain progress lines only")
+    return parser.parse_args(argv)
+
+
+def mission_argv(args: argparse.Namespace) -> list[str]:
+    """The mission flags forwarded unchanged to every child."""
+    out: list[str] = []
+    for flag, value in (("--mission", args.mission), ("--config", args.config),
+                        ("--drones", args.drones)):
+        if value is not None:
+            out += [flag, str(value)]
+    if args.realtime is not None:
+        out += ["--realtime", str(args.realtime)]
+    for key, value in args.set:
+        out += ["--set", f"{key}={json.dumps(value)}"]
+    if args.time_limit is not None:
+        out += ["--set", f"flight.time_limit_s={args.time_limit}"]
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    forwarded = mission_argv(args)
+    try:
+        cfg = mission_config_from_args(argparse.Namespace(
+            mission=args.mission, config=args.config, drones=args.drones, realtime=args.realtime,
+            set=[*args.set, *([("flight.time_limit_s", args.time_limit)]
+                              if args.time_limit is not None else [])]))
+    except ConfigError as exc:
+        print(f"run_swarm: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
+    run_dir = args.run_dir or ROOT / "runs" / f"{stamp}-{cfg.name}"
+    run_dir.mkdir(parents=True, exist_ok=True)
+    print(f"launcher: mission {cfg.name!r}, {cfg.drones} drone(s), run directory {run_dir}")
+    sup = Supervisor(run_dir)
+    interrupted = []
+
+    def on_signal(signum: int, _frame: object) -> None:
+        interrupted.append(signum)
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    code = EXIT_FAILED
+    try:
+        children = plan_children(cfg, forwarded, args.goto, args.layout, free_port(), args.gui)
+        for child in children:
+            sup.start(child)
+        print("launcher: started " + ", ".join(f"{c.name} ({c.proc.pid})" for c in children
+                                               if c.proc))
+        code = watch(sup, children)
+    except KeyboardInterrupt:
+        print(f"launcher: {signal.Signals(interrupted[0]).name if interrupted else 'interrupt'}"
+              "; stopping every process", file=sys.stderr)
+        code = EXIT_INTERRUPTED
+    finally:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        sup.stop_all()
+    if code == EXIT_OK:
+        print("launcher: mission complete")
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,8 @@
+#!/usr/bin/env bash
+# Run the test suite in the project's own virtual environment (created and filled if missing).
+# Extra arguments go to pytest, e.g. `scripts/test.sh -k codec -x`.
+set -euo pipefail
+EXTRAS=test source "$(dirname "${BASH_SOURCE[0]}")/bootstrap.sh"
+cd "$ROOT"
+ruff check .
+exec python -m pytest "$@"

@@ -1,0 +1,50 @@
+"""What the world flies when a drone's agent is silent: hold where it is, then land slowly.
+
+Uses the agents' flight controller (a pure module); never cuts the motors in the air.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from agents.control import Kinematics, PidState, Setpoint, control_step
+from agents.trajectory import Leg
+from common.config import ControlConfig, DroneParams, SimConfig
+
+LANDED_MARGIN = 0.03  # m above resting height that counts as on the ground
+LANDED_SPEED = 0.25  # m/s
+
+
+@dataclass
+class Failsafe:
+    """Failsafe of one drone, engaged at ``since`` [s sim] over ``anchor`` [m; world]."""
+
+    anchor: np.ndarray
+    since: float
+    pid: PidState = field(default_factory=PidState)
+    landed: bool = False
+
+
+def on_ground(params: DroneParams, state: Kinematics) -> bool:
+    """True when the drone rests on (or is about to touch) the ground."""
+    return bool(state.position[2] <= params.height_m / 2 + LANDED_MARGIN
+                and np.linalg.norm(state.velocity) < LANDED_SPEED)
+
+
+def failsafe_step(params: DroneParams, gains: ControlConfig, sim: SimConfig, fs: Failsafe,
+                  state: Kinematics, t: float, dt: float) -> np.ndarray:
+    """Rotor speeds [RPM] for this frame; updates ``fs`` (pid memory, landed)."""
+    if fs.landed or on_ground(params, state):
+        fs.landed = True
+        return np.zeros(4)
+    held = t - fs.since
+    if held < sim.failsafe_hold_s:
+        sp = Setpoint(fs.anchor.copy())
+    else:
+        below = (float(fs.anchor[0]), float(fs.anchor[1]), params.height_m / 2 - 0.05)
+        leg = Leg(tuple(map(float, fs.anchor)), below, sim.failsafe_descent_mps, 0.5)  # type: ignore[arg-type]
+        sp = leg.at(held - sim.failsafe_hold_s)
+    rpm, fs.pid = control_step(params, gains, state, sp, fs.pid, dt)
+    return rpm

@@ -1,0 +1,207 @@
+"""The world process: steps the physics, publishes drone states, collects rotor commands.
+
+Lockstep (the default): for each control frame the world publishes every drone's state, waits
+until every live, responsive agent has answered that frame (at most ``sim.cmd_timeout_s`` of wall
+time), then runs the frame's physics steps. An agent that misses the bound is marked silent and
+not waited for again until it answers; its drone keeps its last command for ``sim.stale_frames``
+frames, then the world flies the failsafe (hold, then land). Real-time mode does not wait: it
+paces frames to the wall clock times ``sim.realtime_factor`` and uses the newest commands.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import queue
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from agents.control import Kinematics
+from common.bus import Bus
+from common.config import MissionConfig
+from common.messages import DroneState, EventKind, RotorCommand, WorldEvent
+from world.failsafe import Failsafe, failsafe_step, on_ground
+from world.physics import Physics
+
+log = logging.getLogger(__name__)
+AGENT_ROLE = "agent"
+
+
+@dataclass
+class Link:
+    """What the world knows of one drone's agent."""
+
+    present: bool = False  # its liveliness token is up
+    responsive: bool = True  # it answered in time when last waited for
+    rpm: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    cmd_frame: int = -1  # frame its newest command answered
+    fresh: bool = False  # a command for this frame has arrived
+    missed: int = 0  # consecutive frames without a fresh command
+    failsafe: Failsafe | None = None
+
+
+class WorldNode:
+    """Lockstep or real-time stepping of ``physics`` for the drones ``drone_ids``."""
+
+    def __init__(self, cfg: MissionConfig, bus: Bus, physics: Physics,
+                 drone_ids: Sequence[str]) -> None:
+        self.cfg = cfg
+        self.bus = bus
+        self.physics = physics
+        self.ids = list(drone_ids)
+        self.index = {d: i for i, d in enumerate(self.ids)}
+        self.links = {d: Link() for d in self.ids}
+        self.frame = 0
+        self.frame_dt = cfg.sim.steps_per_frame / cfg.sim.physics_hz
+        self.silences = 0  # times the world gave up waiting for an agent
+        self._inbox: queue.SimpleQueue[tuple] = queue.SimpleQueue()
+        keys = bus.keys
+        self._state_pubs = [bus.publisher(keys.drone_state(d)) for d in self.ids]
+        self._events = bus.publisher(keys.world_event)
+        bus.subscribe(keys.all_drones("cmd"), RotorCommand,
+                      lambda _key, msg: self._inbox.put(("cmd", msg)))
+        bus.watch_alive(keys.all_alive(AGENT_ROLE),
+                        lambda node, present: self._inbox.put(("alive", node, present)))
+        self._token = bus.declare_token("world", "world")
+
+    @property
+    def sim_time(self) -> float:
+        return self.frame * self.frame_dt
+
+    def event(self, kind: EventKind, drone_id: str = "", detail: str = "") -> None:
+        log.info("event %s %s %s", kind.value, drone_id, detail)
+        self._events.put(WorldEvent("world", self.frame, self.sim_time, kind.value, drone_id,
+                                    detail))
+
+    def _handle(self, item: tuple) -> str | None:
+        """Apply one inbox item; return the drone id when it brought this frame's command."""
+        if item[0] == "alive":
+            _, node, present = item
+            if node in self.links:
+                self.links[node].present = present
+                if not present:
+                    log.info("agent %s left", node)
+            return None
+        cmd: RotorCommand = item[1]
+        link = self.links.get(cmd.sender)
+        if link is None:
+            self.bus.reject("cmd", f"drone/{cmd.sender}/cmd", "no such drone in this world")
+            return None
+        if cmd.frame > self.frame:
+            self.bus.reject("cmd", f"drone/{cmd.sender}/cmd",
+                            f"frame {cmd.frame} is in the future (now {self.frame})")
+            return None
+        if not link.responsive:
+            link.responsive = True
+            self.event(EventKind.AGENT_BACK, cmd.sender, f"answered frame {cmd.frame}")
+        current = cmd.frame == self.frame if self.cfg.sim.lockstep else cmd.frame > link.cmd_frame
+        if current:
+            link.rpm = np.asarray(cmd.rpm, float)
+            link.cmd_frame, link.fresh = cmd.frame, True
+            return cmd.sender
+        return None
+
+    def wait_for_agents(self, stop: threading.Event) -> bool:
+        """Wait (wall clock, ``sim.startup_timeout_s``) until every drone's agent is present."""
+        deadline = time.monotonic() + self.cfg.sim.startup_timeout_s
+        while not all(link.present for link in self.links.values()):
+            remaining = deadline - time.monotonic()
+            if remaining <= 0 or stop.is_set():
+                missing = [d for d, link in self.links.items() if not link.present]
+                log.warning("starting without agents %s", missing)
+                return False
+            with contextlib.suppress(queue.Empty):
+                self._handle(self._inbox.get(timeout=min(remaining, 0.1)))
+        return True
+
+    def _publish_states(self) -> None:
+        t = self.sim_time
+        for i, (d, pub) in enumerate(zip(self.ids, self._state_pubs)):
+            s = self.physics.state(i)
+            pub.put(DroneState("world", d, self.frame, t, s.position, s.orientation, s.velocity,
+                               s.angular_velocity, self.links[d].failsafe is not None))
+
+    def _gather(self) -> None:
+        """Lockstep: take commands until every awaited agent answered this frame, or timeout."""
+        waiting = {d for d, link in self.links.items()
+                   if link.present and link.responsive and not link.fresh}
+        deadline = time.monotonic() + self.cfg.sim.cmd_timeout_s
+        while waiting:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                break
+            try:
+                item = self._inbox.get(timeout=remaining)
+            except queue.Empty:
+                break
+            waiting.discard(self._handle(item))
+            waiting = {d for d in waiting if self.links[d].present}
+        for d in waiting:
+            self.links[d].responsive = False
+            self.silences += 1
+            self.event(EventKind.AGENT_SILENT, d,
+                       f"no command for frame {self.frame} within {self.cfg.sim.cmd_timeout_s} s")
+
+    def _drain(self) -> None:
+        while True:
+            try:
+                self._handle(self._inbox.get_nowait())
+            except queue.Empty:
+                return
+
+    def _apply(self) -> None:
+        cfg = self.cfg
+        for d, link in self.links.items():
+            i = self.index[d]
+            if link.fresh:
+                link.fresh, link.missed = False, 0
+                if link.failsafe is not None:
+                    link.failsafe = None
+                    self.event(EventKind.AGENT_BACK, d, "agent flies its drone again")
+                self.physics.set_rpm(i, link.rpm)
+                continue
+            link.missed += 1
+            if link.missed <= cfg.sim.stale_frames and link.failsafe is None:
+                continue  # keeps its last command
+            s = self.physics.state(i)
+            kin = Kinematics.from_state(s.position, s.orientation, s.velocity, s.angular_velocity)
+            if link.failsafe is None:
+                link.failsafe = Failsafe(kin.position.copy(), self.sim_time)
+                where = "on the ground" if on_ground(cfg.drone, kin) else "holding, then landing"
+                self.event(EventKind.FAILSAFE, d, f"no command for {link.missed} frames; {where}")
+            was_landed = link.failsafe.landed
+            rpm = failsafe_step(cfg.drone, cfg.control, cfg.sim, link.failsafe, kin,
+                                self.sim_time, self.frame_dt)
+            if link.failsafe.landed and not was_landed and self.sim_time > link.failsafe.since:
+                self.event(EventKind.FAILSAFE_LANDED, d, f"at {np.round(kin.position, 2)}")
+            self.physics.set_rpm(i, rpm)
+
+    def step(self) -> None:
+        """One control frame: publish states, collect commands, apply them, step physics."""
+        self._publish_states()
+        if self.cfg.sim.lockstep:
+            self._gather()
+        else:
+            self._drain()
+        self._apply()
+        self.physics.step(self.cfg.sim.steps_per_frame)
+        self.frame += 1
+
+    def run(self, stop: threading.Event) -> None:
+        """Step until ``stop`` is set or ``sim.max_sim_time_s`` has passed."""
+        self.wait_for_agents(stop)
+        self.event(EventKind.STARTED, detail=f"{len(self.ids)} drones, "
+                   f"{'lockstep' if self.cfg.sim.lockstep else 'real time'}")
+        wall0 = time.monotonic()
+        factor = self.cfg.sim.realtime_factor
+        while not stop.is_set() and self.sim_time < self.cfg.sim.max_sim_time_s:
+            self.step()
+            if not self.cfg.sim.lockstep:
+                ahead = wall0 + self.sim_time / factor - time.monotonic()
+                if ahead > 0:
+                    stop.wait(ahead)
+        self.event(EventKind.STOPPED, detail=f"at {self.sim_time:.2f} s sim time")
