@@ -75,7 +75,8 @@ class AgentNode:
                                          self.flight.mode.value, self.flight.target,
                                          self.flight.arrived))
 
-    def _newest(self, timeout: float) -> DroneState | None:
+    def next_state(self, timeout: float) -> DroneState | None:
+        """The newest state in the inbox (older ones are skipped), waiting up to ``timeout``."""
         try:
             state = self.inbox.get(timeout=timeout)
         except queue.Empty:
@@ -87,12 +88,19 @@ class AgentNode:
                 return state
 
     def run(self, stop: threading.Event) -> Outcome:
-        """Fly until landed after arriving, the sim-time limit, the world's loss, or ``stop``."""
+        """Fly until landed after arriving, the sim-time limit, the world's loss, or ``stop``;
+        then withdraw the liveliness token, so that the world no longer waits for this agent."""
+        try:
+            return self._fly(stop)
+        finally:
+            self._token.undeclare()
+
+    def _fly(self, stop: threading.Event) -> Outcome:
         limit = self.cfg.flight.time_limit_s
         first_wait = self.cfg.sim.startup_timeout_s + self.cfg.flight.world_timeout_s
         heard = time.monotonic()
         while not stop.is_set():
-            state = self._newest(0.1)
+            state = self.next_state(0.1)
             if state is None:
                 quiet = time.monotonic() - heard
                 if quiet > (first_wait if self.last_frame < 0 else self.cfg.flight.world_timeout_s):

@@ -2,8 +2,9 @@
 
 A message travels as a msgpack map of its fields plus ``schema``. ``decode`` rebuilds the
 dataclass and validates it: every field present and of its declared type, numbers finite,
-fixed-size tuples of the right length, the schema version known, then the message's own
-``check()``. Anything else raises ``DecodeError`` with the reason, never another exception.
+fixed-size tuples of the right length, the schema version known, then a valid ``sender`` and
+the message's own ``check()``. Anything else raises ``DecodeError`` with the reason, never
+another exception.
 """
 
 from __future__ import annotations
@@ -16,6 +17,8 @@ from functools import cache
 from typing import Any, TypeVar
 
 import msgpack
+
+from common.keys import valid_name
 
 T = TypeVar("T")
 
@@ -107,6 +110,8 @@ def decode(cls: type[T], data: bytes) -> T:
         values[name] = _convert(body[name], hint, f"{cls.__name__}.{name}")
     msg = cls(**values)
     try:
+        if not valid_name(values.get("sender", "")):
+            raise ValueError(f"sender {values.get('sender')!r} is not a valid id")
         msg.check()  # type: ignore[attr-defined]
     except ValueError as exc:
         raise DecodeError(f"{cls.__name__}: {exc}") from None

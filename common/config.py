@@ -98,7 +98,7 @@ class FlightConfig:
     arrive_radius_m: float = _num(0.1, 0.01, 10.0)
     hold_s: float = _num(2.0, 0.0, 600.0)
     time_limit_s: float = _num(60.0, 1.0, 1e6)  # sim s before the agent gives up
-    landed_height_m: float = _num(0.03, 0.0, 1.0)  # body centre above ground when landed
+    landed_height_m: float = _num(0.005, 0.0, 1.0)  # above resting height: touched down
     world_timeout_s: float = _num(10.0, 0.1, 600.0)  # wall s without state before giving up
 
 

@@ -10,8 +10,10 @@ if [ ! -x "$VENV/bin/python" ]; then
     echo "bootstrap: creating $VENV" >&2
     "$PYTHON" -m venv "$VENV"
 fi
-stamp="$VENV/.installed-$(sha1sum "$ROOT/pyproject.toml" | cut -c1-12)${EXTRAS:+-$EXTRAS}"
-if [ ! -f "$stamp" ]; then
+hash="$(sha1sum "$ROOT/pyproject.toml" | cut -c1-12)"
+stamp="$VENV/.installed-$hash${EXTRAS:+-$EXTRAS}"
+# an install with extras also satisfies a plain one
+if [ ! -f "$stamp" ] && ! { [ -z "$EXTRAS" ] && compgen -G "$VENV/.installed-$hash*" >/dev/null; }; then
     echo "bootstrap: installing the project${EXTRAS:+ with [$EXTRAS]} into $VENV" >&2
     log="$VENV/install.log"
     if ! { "$VENV/bin/python" -m pip install --upgrade pip &&

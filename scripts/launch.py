@@ -193,7 +193,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                              "(default 5,5,2)")
     parser.add_argument("--time-limit", type=float, default=None, metavar="SECONDS",
                         help="sim seconds the flight may take before it counts as failed")
-    parser.add_argument("--layout", type=Layout, choices=list(Layout), default=Layout.PEER,
+    parser.add_argument("--layout", choices=[v.value for v in Layout], default=Layout.PEER.value,
                         help="Zenoh layout on loopback (default: peer; see README)")
     parser.add_argument("--gui", action="store_true", help="open PyBullet's 3D window")
     parser.add_argument("--run-dir", type=Path, default=None,
@@ -245,7 +245,8 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, on_signal)
     code = EXIT_FAILED
     try:
-        children = plan_children(cfg, forwarded, args.goto, args.layout, free_port(), args.gui)
+        children = plan_children(cfg, forwarded, args.goto, Layout(args.layout), free_port(),
+                                 args.gui)
         for child in children:
             sup.start(child)
         print("launcher: started " + ", ".join(f"{c.name} ({c.proc.pid})" for c in children

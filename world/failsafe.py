@@ -13,7 +13,7 @@ from agents.control import Kinematics, PidState, Setpoint, control_step
 from agents.trajectory import Leg
 from common.config import ControlConfig, DroneParams, SimConfig
 
-LANDED_MARGIN = 0.03  # m above resting height that counts as on the ground
+LANDED_MARGIN = 0.005  # m above resting height that counts as touched down
 LANDED_SPEED = 0.25  # m/s
 
 

@@ -183,10 +183,9 @@ class WorldNode:
     def step(self) -> None:
         """One control frame: publish states, collect commands, apply them, step physics."""
         self._publish_states()
+        self._drain()  # presence changes and late answers, also from agents not waited for
         if self.cfg.sim.lockstep:
             self._gather()
-        else:
-            self._drain()
         self._apply()
         self.physics.step(self.cfg.sim.steps_per_frame)
         self.frame += 1

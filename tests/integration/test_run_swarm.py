@@ -1,0 +1,89 @@
+"""End to end: scripts/run_swarm.sh starts the world and agents as real processes."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.slow
+
+
+def launch(repo_root: Path, *args: str) -> subprocess.Popen:
+    return subprocess.Popen([str(repo_root / "scripts" / "run_swarm.sh"), *args],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            cwd=repo_root)
+
+
+def pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+def wait_for(condition, timeout: float, what: str) -> None:  # noqa: ANN001
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out waiting for {what}")
+        time.sleep(0.05)
+
+
+def test_one_drone_flies_to_its_target_and_the_launcher_exits_0(repo_root, tmp_path,
+                                                                   mission) -> None:
+    proc = launch(repo_root, "--drones", "1", "--goto", "5,5,2", "--no-dashboard",
+                  "--mission", mission, "--run-dir", str(tmp_path))
+    out, err = proc.communicate(timeout=240)
+    assert proc.returncode == 0, err
+    assert "mission complete" in out
+    roles = {(p["role"], p["id"]) for p in json.loads((tmp_path / "processes.json").read_text())}
+    assert roles == {("world", "world"), ("agent", "d1")}
+    assert "landed" in (tmp_path / "agent-d1.log").read_text()
+
+
+def test_a_flight_that_cannot_finish_in_time_fails_naming_the_cause(repo_root, tmp_path,
+                                                                    mission) -> None:
+    proc = launch(repo_root, "--goto", "5,5,2", "--time-limit", "3", "--no-dashboard",
+                  "--mission", mission, "--run-dir", str(tmp_path))
+    _, err = proc.communicate(timeout=240)
+    assert proc.returncode == 3
+    assert "agent-d1 failed" in err and "sim-time limit" in err
+
+
+@pytest.mark.parametrize("sig, delay", [(signal.SIGINT, 0.0), (signal.SIGINT, 2.5),
+                                        (signal.SIGTERM, 1.0)])
+def test_a_signal_stops_every_process_it_started(repo_root, tmp_path, mission, sig,
+                                                 delay) -> None:
+    proc = launch(repo_root, "--drones", "2", "--goto", "20,20,2", "--no-dashboard",
+                  "--mission", mission, "--run-dir", str(tmp_path))
+    manifest = tmp_path / "processes.json"
+    wait_for(lambda: manifest.exists() and len(json.loads(manifest.read_text())) == 3, 60,
+             "every process to start")
+    time.sleep(delay)  # at different moments of the mission: start-up, flight
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130, err
+    pids = [p["pid"] for p in json.loads(manifest.read_text())]
+    assert not [pid for pid in pids if pid_alive(pid)]
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--drones", "0"], "drones: 0 is outside the allowed range"),
+    (["--set", "sim.cmd_timeout_s=-1"], "sim.cmd_timeout_s"),
+    (["--set", "sim.nonsense=1"], "sim.nonsense: unknown field"),
+    (["--goto", "1,2"], "expected x,y,z"),
+    (["--layout", "mesh"], "invalid choice"),
+])
+def test_bad_options_exit_2_naming_the_field(repo_root, tmp_path, args, message) -> None:
+    proc = launch(repo_root, *args, "--no-dashboard", "--run-dir", str(tmp_path))
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 2
+    assert message in err
+    assert not (tmp_path / "processes.json").exists()

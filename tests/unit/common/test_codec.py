@@ -1,0 +1,119 @@
+"""Every message round-trips; malformed payloads raise DecodeError and nothing else."""
+
+from __future__ import annotations
+
+import math
+
+import msgpack
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from common.codec import DecodeError, decode, encode
+from common.messages import (
+    AgentMode,
+    AgentStatus,
+    DroneState,
+    EventKind,
+    RotorCommand,
+    WorldEvent,
+)
+
+finite = st.floats(min_value=-1e6, max_value=1e6, allow_nan=False)
+vec3 = st.tuples(finite, finite, finite)
+ids = st.from_regex(r"[A-Za-z0-9_\-]{1,16}", fullmatch=True)
+frames = st.integers(min_value=0, max_value=2**40)
+times = st.floats(min_value=0, max_value=1e7, allow_nan=False)
+
+
+@st.composite
+def unit_quats(draw: st.DrawFn) -> tuple[float, float, float, float]:
+    q = draw(st.tuples(*[st.floats(-1, 1)] * 4).filter(lambda q: sum(v * v for v in q) > 0.01))
+    n = math.sqrt(sum(v * v for v in q))
+    return tuple(v / n for v in q)  # type: ignore[return-value]
+
+
+MESSAGES = {
+    DroneState: st.builds(DroneState, sender=st.just("world"), drone_id=ids, frame=frames,
+                          sim_time=times, position=vec3, orientation=unit_quats(),
+                          velocity=vec3, angular_velocity=vec3, failsafe=st.booleans()),
+    RotorCommand: st.builds(RotorCommand, sender=ids, frame=frames,
+                            rpm=st.tuples(*[st.floats(0, 1e5)] * 4)),
+    AgentStatus: st.builds(AgentStatus, sender=ids, frame=frames, sim_time=times,
+                           mode=st.sampled_from([m.value for m in AgentMode]), target=vec3,
+                           arrived=st.booleans()),
+    WorldEvent: st.builds(WorldEvent, sender=st.just("world"), frame=frames, sim_time=times,
+                          kind=st.sampled_from([k.value for k in EventKind]), drone_id=ids,
+                          detail=st.text(max_size=200)),
+}
+any_message = st.one_of(*MESSAGES.values())
+
+
+@given(any_message)
+def test_every_message_round_trips(msg: object) -> None:
+    assert decode(type(msg), encode(msg)) == msg
+
+
+@pytest.mark.parametrize("cls", list(MESSAGES))
+@given(data=st.binary(max_size=300))
+def test_random_bytes_raise_decode_error_only(cls: type, data: bytes) -> None:
+    try:
+        decode(cls, data)
+    except DecodeError:
+        pass
+
+
+json_like = st.recursive(
+    st.none() | st.booleans() | st.integers(-(2**63), 2**63 - 1) | st.floats() | st.text(max_size=10)
+    | st.binary(max_size=10),
+    lambda inner: st.lists(inner, max_size=5) | st.dictionaries(st.text(max_size=8), inner,
+                                                                 max_size=5),
+    max_leaves=20)
+
+
+@given(msg=any_message, field=st.data(), junk=json_like)
+def test_a_field_of_the_wrong_type_or_value_is_rejected(msg: object, field: st.DataObject,
+                                                         junk: object) -> None:
+    body = msgpack.unpackb(encode(msg))
+    name = field.draw(st.sampled_from(sorted(k for k in body if k != "schema")))
+    body[name] = junk
+    try:
+        again = decode(type(msg), msgpack.packb(body))
+    except DecodeError:
+        return
+    # accepted only if the junk happened to be a valid value for that field
+    assert getattr(again, name) is not None
+
+
+@given(msg=st.one_of(MESSAGES[DroneState], MESSAGES[AgentStatus]),
+       bad=st.sampled_from([math.nan, math.inf, -math.inf]))
+def test_non_finite_numbers_are_rejected(msg: object, bad: float) -> None:
+    body = msgpack.unpackb(encode(msg))
+    body["sim_time"] = bad
+    with pytest.raises(DecodeError, match="not finite"):
+        decode(type(msg), msgpack.packb(body))
+
+
+@pytest.mark.parametrize("mutate, reason", [
+    (lambda b: b.pop("frame"), "missing field 'frame'"),
+    (lambda b: b.update(schema=99), "unknown schema version 99"),
+    (lambda b: b.update(extra=1), "unknown fields"),
+    (lambda b: b.update(rpm=[1.0, 2.0, 3.0]), "expected 4 items"),
+    (lambda b: b.update(rpm=[1.0, 2.0, 3.0, -5.0]), "outside"),
+    (lambda b: b.update(frame=-1), "frame -1 out of range"),
+    (lambda b: b.update(frame=True), "expected an integer"),
+    (lambda b: b.update(sender="no/slashes"), "not a valid id"),
+])
+def test_decode_error_gives_the_reason(mutate, reason: str) -> None:  # noqa: ANN001
+    body = msgpack.unpackb(encode(RotorCommand("d1", 7, (1.0, 2.0, 3.0, 4.0))))
+    mutate(body)
+    with pytest.raises(DecodeError, match=reason):
+        decode(RotorCommand, msgpack.packb(body))
+
+
+def test_a_non_unit_quaternion_is_rejected() -> None:
+    msg = DroneState("world", "d1", 0, 0.0, (0, 0, 0), (0, 0, 0, 1), (0, 0, 0), (0, 0, 0), False)
+    body = msgpack.unpackb(encode(msg))
+    body["orientation"] = [0.0, 0.0, 0.0, 2.0]
+    with pytest.raises(DecodeError, match="unit quaternion"):
+        decode(DroneState, msgpack.packb(body))
