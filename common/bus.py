@@ -47,7 +47,8 @@ class BusConfig:
 def add_bus_arguments(parser: argparse.ArgumentParser) -> None:
     """The connection flags every process accepts."""
     g = parser.add_argument_group("zenoh")
-    g.add_argument("--mode", choices=[m.value for m in BusMode], default=BusMode.PEER.value,
+    g.add_argument("--mode", choices=[m.value for m in BusMode],
+                   default=BusMode.PEER.value,
                    help="zenoh session mode (default: peer)")
     g.add_argument("--connect", action="append", default=[], metavar="ENDPOINT",
                    help="endpoint to connect to, e.g. tcp/127.0.0.1:7447 (repeatable)")
@@ -58,8 +59,8 @@ def add_bus_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def bus_config_from_args(args: argparse.Namespace) -> BusConfig:
-    return BusConfig(mode=BusMode(args.mode), listen=tuple(args.listen), connect=tuple(args.connect),
-                     config_file=args.zenoh_config)
+    return BusConfig(mode=BusMode(args.mode), listen=tuple(args.listen),
+                     connect=tuple(args.connect), config_file=args.zenoh_config)
 
 
 def zenoh_config(cfg: BusConfig) -> zenoh.Config:

@@ -10,9 +10,9 @@ every child (SIGTERM, then SIGKILL after a grace period) before it exits.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import ctypes
 import json
-import os
 import signal
 import socket
 import subprocess
@@ -98,10 +98,8 @@ def plan_children(cfg: MissionConfig, mission_args: list[str], goto: tuple[float
 
 def _die_with_parent() -> None:
     """In the child, before exec: get SIGTERM if the launcher dies (Linux)."""
-    try:
+    with contextlib.suppress(OSError):
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
-    except OSError:
-        pass
 
 
 class Supervisor:
@@ -153,7 +151,8 @@ def describe_exit(code: int) -> str:
 def tail(path: Path | None, lines: int = 15) -> str:
     if path is None or not path.exists():
         return ""
-    return "\n".join("    " + line for line in path.read_text(errors="replace").splitlines()[-lines:])
+    text = path.read_text(errors="replace").splitlines()[-lines:]
+    return "\n".join("    " + line for line in text)
 
 
 def watch(sup: Supervisor, children: list[Child]) -> int:

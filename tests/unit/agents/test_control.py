@@ -26,7 +26,7 @@ def fly(setpoint: Callable[[float], Setpoint], seconds: float,
     rows = []
     with Physics(PARAMS, 240, [start]) as physics:
         pid = PidState()
-        for k in range(int(round(seconds / DT))):
+        for k in range(round(seconds / DT)):
             s = physics.state(0)
             kin = Kinematics.from_state(s.position, s.orientation, s.velocity, s.angular_velocity)
             rpm, pid = control_step(PARAMS, GAINS, kin, setpoint(k * DT), pid, DT)
@@ -71,7 +71,7 @@ def test_velocity_feed_forward_keeps_a_moving_setpoint_tight() -> None:
 
 
 @given(torque=st.tuples(*[st.floats(-1e-2, 1e-2)] * 3), thrust=st.floats(0.0, 2.0))
-def test_mixing_saturates_within_limits_and_keeps_roll_pitch_direction(torque, thrust) -> None:  # noqa: ANN001
+def test_mixing_saturates_within_limits_and_keeps_roll_pitch_direction(torque, thrust) -> None:
     rpm = mix(PARAMS, thrust, np.array(torque))
     assert np.all(rpm >= 0) and np.all(rpm <= PARAMS.max_rpm * (1 + 1e-9))
     got = mixer_matrix(PARAMS) @ rpm**2

@@ -9,7 +9,7 @@ from agents.trajectory import Leg, trapezoid, trapezoid_duration
 
 
 @given(distance=st.floats(0.01, 100), vmax=st.floats(0.1, 5), amax=st.floats(0.1, 5))
-def test_trapezoid_goes_rest_to_rest_within_limits(distance, vmax, amax) -> None:  # noqa: ANN001
+def test_trapezoid_goes_rest_to_rest_within_limits(distance, vmax, amax) -> None:
     total = trapezoid_duration(distance, vmax, amax)
     ts = np.linspace(0, total, 200)
     s, v, _ = np.array([trapezoid(distance, vmax, amax, t) for t in ts]).T

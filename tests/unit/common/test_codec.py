@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 
 import msgpack
@@ -57,15 +58,13 @@ def test_every_message_round_trips(msg: object) -> None:
 @pytest.mark.parametrize("cls", list(MESSAGES))
 @given(data=st.binary(max_size=300))
 def test_random_bytes_raise_decode_error_only(cls: type, data: bytes) -> None:
-    try:
+    with contextlib.suppress(DecodeError):
         decode(cls, data)
-    except DecodeError:
-        pass
 
 
 json_like = st.recursive(
-    st.none() | st.booleans() | st.integers(-(2**63), 2**63 - 1) | st.floats() | st.text(max_size=10)
-    | st.binary(max_size=10),
+    st.none() | st.booleans() | st.integers(-(2**63), 2**63 - 1) | st.floats()
+    | st.text(max_size=10) | st.binary(max_size=10),
     lambda inner: st.lists(inner, max_size=5) | st.dictionaries(st.text(max_size=8), inner,
                                                                  max_size=5),
     max_leaves=20)
@@ -104,7 +103,7 @@ def test_non_finite_numbers_are_rejected(msg: object, bad: float) -> None:
     (lambda b: b.update(frame=True), "expected an integer"),
     (lambda b: b.update(sender="no/slashes"), "not a valid id"),
 ])
-def test_decode_error_gives_the_reason(mutate, reason: str) -> None:  # noqa: ANN001
+def test_decode_error_gives_the_reason(mutate, reason: str) -> None:
     body = msgpack.unpackb(encode(RotorCommand("d1", 7, (1.0, 2.0, 3.0, 4.0))))
     mutate(body)
     with pytest.raises(DecodeError, match=reason):

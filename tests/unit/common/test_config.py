@@ -27,7 +27,7 @@ def test_toml_and_overrides_merge(tmp_path: Path) -> None:
     ({"sim.physics_hz": "fast"}, "sim.physics_hz: expected an integer"),
     ({"sim.lockstep": 1}, "sim.lockstep: expected true or false"),
     ({"sim.bogus": 1}, "sim.bogus: unknown field"),
-    ({"control.max_tilt_deg": 90}, r"control.max_tilt_deg: 90.0 is outside .*\[1, 80\]"),
+    ({"control.max_tilt_deg": 90}, r"control\.max_tilt_deg: 90.0 is outside .*\[1, 80\]"),
     ({"name": "a/b"}, "name: 'a/b' must be"),
     ({"sim": 3}, "sim: expected a table"),
 ])
@@ -39,7 +39,7 @@ def test_bad_values_name_the_field(overrides: dict, field: str) -> None:
 def test_a_broken_file_is_a_config_error(tmp_path: Path) -> None:
     path = tmp_path / "bad.toml"
     path.write_text("drones = = 3")
-    with pytest.raises(ConfigError, match="bad.toml"):
+    with pytest.raises(ConfigError, match=r"bad\.toml"):
         load_config(path)
-    with pytest.raises(ConfigError, match="missing.toml"):
+    with pytest.raises(ConfigError, match=r"missing\.toml"):
         load_config(tmp_path / "missing.toml")

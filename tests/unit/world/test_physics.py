@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.spatial.transform import Rotation
@@ -46,7 +48,7 @@ def test_pybullet_follows_the_newton_euler_equations_for_one_second() -> None:
     y0 = np.array([*start, 0, 0, 0, 0, 0, 0, 1, 0, 0, 0], dtype=float)
     breaks = np.arange(49) * FRAME_S
     y = y0
-    for a, b in zip(breaks[:-1], breaks[1:]):  # integrate frame by frame: the input jumps
+    for a, b in itertools.pairwise(breaks):  # integrate frame by frame: the input jumps
         sol = solve_ivp(lambda t, s: newton_euler(params, t, s), (a, b), y,
                         t_eval=[b], rtol=1e-10, atol=1e-12, args=(), first_step=1e-4)
         y = sol.y[:, -1]
