@@ -6,6 +6,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -61,7 +62,7 @@ class GotoFlight:
             self._hold(t, position)
         elif self.mode is AgentMode.LANDING:
             low = position[2] <= self.rest_height + f.landed_height_m
-            if low and float(np.linalg.norm(velocity)) < TOUCHDOWN_SPEED:
+            if low and math.hypot(*velocity) < TOUCHDOWN_SPEED:
                 self.mode = AgentMode.LANDED
                 return None
         assert self._leg is not None
@@ -69,7 +70,7 @@ class GotoFlight:
 
     def _hold(self, t: float, position: np.ndarray) -> None:
         f = self.flight
-        if float(np.linalg.norm(position - np.asarray(self.target))) > f.arrive_radius_m:
+        if math.dist(position, self.target) > f.arrive_radius_m:
             self._near_since = None
             return
         if self._near_since is None:

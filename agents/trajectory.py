@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -54,20 +55,23 @@ class Leg:
     accel: float
     yaw: float = 0.0
 
-    @property
+    @cached_property
     def length(self) -> float:
-        return float(np.linalg.norm(np.subtract(self.end, self.start)))
+        return math.dist(self.end, self.start)
 
-    @property
+    @cached_property
     def duration(self) -> float:
         return trapezoid_duration(self.length, self.speed, self.accel)
 
+    @cached_property
+    def _direction(self) -> np.ndarray:
+        return (np.asarray(self.end, float) - self.start) / self.length
+
     def at(self, t: float) -> Setpoint:
         """The reference ``t`` seconds after the leg began (holds ``end`` afterwards)."""
-        length = self.length
         start = np.asarray(self.start, float)
-        if length == 0.0:
+        if self.length == 0.0:
             return Setpoint(start, yaw=self.yaw)
-        u = (np.asarray(self.end, float) - start) / length
-        s, v, a = trapezoid(length, self.speed, self.accel, t)
+        s, v, a = trapezoid(self.length, self.speed, self.accel, t)
+        u = self._direction
         return Setpoint(start + s * u, v * u, a * u, self.yaw)

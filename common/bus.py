@@ -25,6 +25,7 @@ from common.keys import Keys
 
 log = logging.getLogger(__name__)
 T = TypeVar("T")
+RETRY = {"period_init_ms": 100, "period_max_ms": 1000, "period_increase_factor": 2}
 
 
 class BusMode(StrEnum):
@@ -72,6 +73,12 @@ def zenoh_config(cfg: BusConfig) -> zenoh.Config:
         conf.insert_json5("listen/endpoints", json.dumps(list(cfg.listen)))
     if cfg.connect or not cfg.config_file:
         conf.insert_json5("connect/endpoints", json.dumps(list(cfg.connect)))
+    if not cfg.config_file:
+        # processes start in any order: keep retrying an endpoint that is not up yet (a client
+        # waits in open() until its router answers) instead of failing
+        conf.insert_json5("connect/exit_on_failure", "false")
+        conf.insert_json5("connect/timeout_ms", "-1")
+        conf.insert_json5("connect/retry", json.dumps(RETRY))
     return conf
 
 
@@ -135,7 +142,7 @@ class Bus:
                 return
             sink(key, msg)
 
-        self.session.declare_subscriber(key_expr, on_sample)
+        self.session.declare_subscriber(key_expr, zenoh.handlers.Callback(on_sample, indirect=False))
 
     def reject(self, counter: str, key: str, reason: str) -> None:
         """Count and log (rate-limited) one dropped message."""

@@ -9,9 +9,9 @@ another exception.
 
 from __future__ import annotations
 
-import math
 import types
 import typing
+from collections.abc import Callable
 from dataclasses import fields
 from functools import cache
 from typing import Any, TypeVar
@@ -38,52 +38,86 @@ def encode(msg: Any) -> bytes:
     return msgpack.packb(body, use_bin_type=True)
 
 
-@cache
-def _field_types(cls: type) -> tuple[tuple[str, Any], ...]:
-    hints = typing.get_type_hints(cls)
-    return tuple((f.name, hints[f.name]) for f in fields(cls))
+Converter = Callable[[Any, str], Any]
 
 
-def _convert(value: Any, hint: Any, where: str) -> Any:
-    origin = typing.get_origin(hint)
-    if hint is float:
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise DecodeError(f"{where}: expected a number, got {type(value).__name__}")
-        value = float(value)
-        if not math.isfinite(value):
-            raise DecodeError(f"{where}: {value} is not finite")
-        return value
-    if hint is bool:
-        if not isinstance(value, bool):
-            raise DecodeError(f"{where}: expected a bool, got {type(value).__name__}")
-        return value
-    if hint is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise DecodeError(f"{where}: expected an integer, got {type(value).__name__}")
-        return value
-    if hint is str:
-        if not isinstance(value, str):
-            raise DecodeError(f"{where}: expected a string, got {type(value).__name__}")
-        if len(value) > MAX_STR:
-            raise DecodeError(f"{where}: string longer than {MAX_STR}")
-        return value
-    if origin is tuple:
-        args = typing.get_args(hint)
-        if not isinstance(value, list | tuple):
-            raise DecodeError(f"{where}: expected a sequence, got {type(value).__name__}")
-        if len(args) == 2 and args[1] is Ellipsis:
-            if len(value) > MAX_ITEMS:
+def _fail(where: str, what: str, value: Any) -> DecodeError:
+    return DecodeError(f"{where}: expected {what}, got {type(value).__name__}")
+
+
+def _to_float(value: Any, where: str) -> float:
+    kind = type(value)
+    if kind is float:
+        if value - value == 0.0:  # false for nan and +-inf
+            return value
+        raise DecodeError(f"{where}: {value} is not finite")
+    if kind is int:
+        return float(value)
+    raise _fail(where, "a number", value)
+
+
+def _to_int(value: Any, where: str) -> int:
+    if type(value) is not int:
+        raise _fail(where, "an integer", value)
+    return value
+
+
+def _to_bool(value: Any, where: str) -> bool:
+    if type(value) is not bool:
+        raise _fail(where, "a bool", value)
+    return value
+
+
+def _to_str(value: Any, where: str) -> str:
+    if type(value) is not str:
+        raise _fail(where, "a string", value)
+    if len(value) > MAX_STR:
+        raise DecodeError(f"{where}: string longer than {MAX_STR}")
+    return value
+
+
+def _sequence(value: Any, where: str) -> list | tuple:
+    if type(value) is not list and type(value) is not tuple:
+        raise _fail(where, "a sequence", value)
+    return value
+
+
+def _converter(hint: Any) -> Converter:
+    """A function that checks and converts one decoded value of type ``hint``."""
+    simple = {float: _to_float, int: _to_int, bool: _to_bool, str: _to_str}
+    if hint in simple:
+        return simple[hint]
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin is tuple and len(args) == 2 and args[1] is Ellipsis:
+        item = _converter(args[0])
+
+        def variable(value: Any, where: str) -> tuple:
+            if len(_sequence(value, where)) > MAX_ITEMS:
                 raise DecodeError(f"{where}: {len(value)} items, more than {MAX_ITEMS}")
-            return tuple(_convert(v, args[0], f"{where}[{i}]") for i, v in enumerate(value))
-        if len(value) != len(args):
-            raise DecodeError(f"{where}: expected {len(args)} items, got {len(value)}")
-        return tuple(_convert(v, a, f"{where}[{i}]") for i, (v, a) in enumerate(zip(value, args)))
-    if origin in (typing.Union, types.UnionType) and type(None) in typing.get_args(hint):
-        if value is None:
-            return None
-        (inner,) = [a for a in typing.get_args(hint) if a is not type(None)]
-        return _convert(value, inner, where)
-    raise TypeError(f"codec cannot handle the type {hint!r} of {where}")
+            return tuple(item(v, f"{where}[{i}]") for i, v in enumerate(value))
+
+        return variable
+    if origin is tuple:
+        items = [_converter(a) for a in args]
+
+        def fixed(value: Any, where: str) -> tuple:
+            if len(_sequence(value, where)) != len(items):
+                raise DecodeError(f"{where}: expected {len(items)} items, got {len(value)}")
+            return tuple(c(v, where) for c, v in zip(items, value))
+
+        return fixed
+    if origin in (typing.Union, types.UnionType) and type(None) in args:
+        (inner,) = [_converter(a) for a in args if a is not type(None)]
+        return lambda value, where: None if value is None else inner(value, where)
+    raise TypeError(f"codec cannot handle the type {hint!r}")
+
+
+@cache
+def _schema(cls: type) -> tuple[tuple[str, str, Converter], ...]:
+    """(field name, description for errors, converter) for every field of ``cls``."""
+    hints = typing.get_type_hints(cls)
+    return tuple((f.name, f"{cls.__name__}.{f.name}", _converter(hints[f.name]))
+                 for f in fields(cls))
 
 
 def decode(cls: type[T], data: bytes) -> T:
@@ -99,15 +133,16 @@ def decode(cls: type[T], data: bytes) -> T:
     schema = body.pop("schema", None)
     if schema != cls.SCHEMA:  # type: ignore[attr-defined]
         raise DecodeError(f"{cls.__name__}: unknown schema version {schema!r}")
-    names = _field_types(cls)
-    extra = set(body) - {n for n, _ in names}
-    if extra:
-        raise DecodeError(f"{cls.__name__}: unknown fields {sorted(map(str, extra))}")
+    schema = _schema(cls)
+    if len(body) != len(schema):
+        extra = set(body) - {name for name, _, _ in schema}
+        if extra:
+            raise DecodeError(f"{cls.__name__}: unknown fields {sorted(map(str, extra))}")
     values = {}
-    for name, hint in names:
+    for name, where, convert in schema:
         if name not in body:
             raise DecodeError(f"{cls.__name__}: missing field {name!r}")
-        values[name] = _convert(body[name], hint, f"{cls.__name__}.{name}")
+        values[name] = convert(body[name], where)
     msg = cls(**values)
     try:
         if not valid_name(values.get("sender", "")):

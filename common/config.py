@@ -75,18 +75,18 @@ class DroneParams:
 class ControlConfig:
     """Gains [1/s, 1/s^2] and limits of the cascaded flight controller (``agents.control``)."""
 
-    pos_gain: float = _num(1.6, 0.0, 100.0)  # velocity setpoint per metre of position error
-    vel_gain: float = _num(5.0, 0.0, 100.0)  # acceleration per m/s of velocity error
+    pos_gain: float = _num(3.0, 0.0, 100.0)  # velocity setpoint per metre of position error
+    vel_gain: float = _num(8.0, 0.0, 100.0)  # acceleration per m/s of velocity error
     vel_int_gain: float = _num(2.0, 0.0, 100.0)
     vel_int_limit: float = _num(2.0, 0.0, 100.0)  # m/s^2 the integrator may contribute
-    att_natural_hz: float = _num(2.6, 0.1, 50.0)  # attitude loop natural frequency [Hz]
-    att_damping: float = _num(0.9, 0.1, 5.0)
+    att_natural_hz: float = _num(4.0, 0.1, 50.0)  # attitude loop natural frequency [Hz]
+    att_damping: float = _num(0.8, 0.1, 5.0)
     yaw_natural_hz: float = _num(1.0, 0.05, 50.0)
     max_speed_mps: float = _num(3.0, 0.1, 50.0)  # horizontal
     max_climb_mps: float = _num(1.0, 0.05, 20.0)
     max_descent_mps: float = _num(0.6, 0.05, 20.0)
-    max_accel_mps2: float = _num(3.0, 0.1, 50.0)  # horizontal, also bounded by max tilt
-    max_tilt_deg: float = _num(25.0, 1.0, 80.0)
+    max_accel_mps2: float = _num(8.0, 0.1, 50.0)  # horizontal, also bounded by max tilt
+    max_tilt_deg: float = _num(40.0, 1.0, 80.0)
 
 
 @dataclass(frozen=True)
@@ -96,10 +96,64 @@ class FlightConfig:
     cruise_speed_mps: float = _num(1.0, 0.05, 20.0)
     cruise_accel_mps2: float = _num(1.0, 0.05, 20.0)
     arrive_radius_m: float = _num(0.1, 0.01, 10.0)
-    hold_s: float = _num(2.0, 0.0, 600.0)
+    hold_s: float = _num(2.0, 0.0, 1e6)
     time_limit_s: float = _num(60.0, 1.0, 1e6)  # sim s before the agent gives up
     landed_height_m: float = _num(0.005, 0.0, 1.0)  # above resting height: touched down
     world_timeout_s: float = _num(10.0, 0.1, 600.0)  # wall s without state before giving up
+
+
+@dataclass(frozen=True)
+class ForestConfig:
+    """The scenario's area and forest (world frame: x east, y north, origin at a corner)."""
+
+    width_m: float = _num(30.0, 2.0, 1000.0)
+    height_m: float = _num(30.0, 2.0, 1000.0)
+    trees: int = _num(200, 0, 100_000)
+    radius_min_m: float = _num(0.15, 0.01, 5.0)
+    radius_max_m: float = _num(0.35, 0.01, 5.0)
+    tree_height_m: float = _num(8.0, 0.5, 100.0)
+    min_spacing_m: float = _num(1.0, 0.0, 50.0)  # free gap between trunk surfaces
+    launch_clearance_m: float = _num(3.0, 0.0, 100.0)  # no trunks this close to the base
+    persons: int = _num(1, 0, 100)
+    person_clearance_m: float = _num(0.8, 0.3, 1.3)  # from every trunk surface
+    person_spacing_m: float = _num(3.0, 0.0, 100.0)  # between persons
+
+    def __post_init__(self) -> None:
+        if self.radius_min_m > self.radius_max_m:
+            raise ConfigError(f"forest.radius_min_m: {self.radius_min_m} is larger than "
+                              f"forest.radius_max_m {self.radius_max_m}")
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    """The onboard sensors. The lidar is a stabilised horizontal scanner: beam i points at
+    ``-fov/2 + i * fov/(beams-1)`` (or ``i * 360/beams`` for a full circle) from body x, in the
+    horizontal plane. The person detector looks straight down in a cone."""
+
+    lidar_beams: int = _num(180, 1, 4096)
+    lidar_fov_deg: float = _num(360.0, 1.0, 360.0)
+    lidar_range_m: float = _num(8.0, 0.1, 100.0)
+    lidar_noise_m: float = _num(0.01, 0.0, 1.0)  # standard deviation of each range
+    lidar_hz: float = _num(10.0, 0.1, 48.0)
+    detector_half_angle_deg: float = _num(45.0, 1.0, 89.0)
+    detector_range_m: float = _num(8.0, 0.1, 100.0)
+    detector_noise_m: float = _num(0.05, 0.0, 5.0)  # standard deviation per axis
+    detector_hz: float = _num(5.0, 0.1, 48.0)
+
+
+@dataclass(frozen=True)
+class MapConfig:
+    """The shared occupancy grid: log-odds from hit and miss counts, clamped."""
+
+    resolution_m: float = _num(0.1, 0.01, 5.0)
+    log_odds_hit: float = _num(0.85, 0.01, 10.0)
+    log_odds_miss: float = _num(-0.4, -10.0, -0.01)
+    log_odds_min: float = _num(-4.0, -100.0, 0.0)
+    log_odds_max: float = _num(4.0, 0.0, 100.0)
+    occupied_above: float = _num(0.6, 0.0, 100.0)  # log-odds above which a cell is occupied
+    free_below: float = _num(-0.6, -100.0, 0.0)  # log-odds below which a cell is free
+    update_hz: float = _num(5.0, 0.1, 100.0)  # at most this many map updates per second
+    max_report_points: int = _num(4096, 1, 1_000_000)
 
 
 @dataclass(frozen=True)
@@ -113,6 +167,9 @@ class MissionConfig:
     drone: DroneParams = field(default_factory=DroneParams)
     control: ControlConfig = field(default_factory=ControlConfig)
     flight: FlightConfig = field(default_factory=FlightConfig)
+    forest: ForestConfig = field(default_factory=ForestConfig)
+    sensors: SensorConfig = field(default_factory=SensorConfig)
+    map: MapConfig = field(default_factory=MapConfig)
 
     def __post_init__(self) -> None:
         if not valid_name(self.name):

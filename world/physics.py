@@ -82,9 +82,7 @@ class Physics:
                 for i in range(4):
                     p.applyExternalForce(body, -1, [0.0, 0.0, float(f[i])], self._rotor_pos[i],
                                          p.LINK_FRAME, physicsClientId=c)
-                _, quat = p.getBasePositionAndOrientation(body, physicsClientId=c)
-                z_axis = p.getMatrixFromQuaternion(quat)[2::3]
-                p.applyExternalTorque(body, -1, [float(tz) * a for a in z_axis], p.WORLD_FRAME,
+                p.applyExternalTorque(body, -1, [0.0, 0.0, float(tz)], p.LINK_FRAME,
                                       physicsClientId=c)
             p.stepSimulation(physicsClientId=c)
         self.steps += n

@@ -1,0 +1,108 @@
+"""The unknown forest: trunk positions and radii, and where the persons lie. Pure numpy.
+
+``generate_forest(cfg, base_xy, rng)`` places trunks uniformly at random in the area, keeping
+``min_spacing_m`` of free gap between trunk surfaces and the launch area around the base clear,
+then places persons on free ground with ``person_clearance_m`` from every trunk surface and
+``person_spacing_m`` from each other. Only the
+world process knows the result; it writes it to the run directory for evaluation afterwards.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from common.config import ConfigError, ForestConfig
+
+MAX_TRIES_PER_ITEM = 500
+
+
+@dataclass(frozen=True)
+class Forest:
+    """Trunks as rows (x, y, radius) [m; world] and persons as rows (x, y) [m; world]."""
+
+    width_m: float
+    height_m: float
+    trees: np.ndarray  # (N, 3)
+    persons: np.ndarray  # (M, 2)
+    tree_height_m: float
+
+    def to_json(self) -> dict:
+        return {"width_m": self.width_m, "height_m": self.height_m,
+                "tree_height_m": self.tree_height_m,
+                "trees": [[round(float(v), 4) for v in t] for t in self.trees],
+                "persons": [[round(float(v), 4) for v in p] for p in self.persons]}
+
+    @staticmethod
+    def from_json(data: dict) -> Forest:
+        return Forest(float(data["width_m"]), float(data["height_m"]),
+                      np.asarray(data["trees"], float).reshape(-1, 3),
+                      np.asarray(data["persons"], float).reshape(-1, 2),
+                      float(data["tree_height_m"]))
+
+    def write(self, path: Path) -> None:
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text(json.dumps(self.to_json()))
+        tmp.replace(path)
+
+
+class _Grid:
+    """A spatial hash of placed discs for fast spacing checks."""
+
+    def __init__(self, cell: float) -> None:
+        self.cell = cell
+        self.items: dict[tuple[int, int], list[tuple[float, float, float]]] = {}
+
+    def near(self, x: float, y: float) -> list[tuple[float, float, float]]:
+        i, j = int(x // self.cell), int(y // self.cell)
+        out: list[tuple[float, float, float]] = []
+        for di in (-1, 0, 1):
+            for dj in (-1, 0, 1):
+                out += self.items.get((i + di, j + dj), [])
+        return out
+
+    def add(self, x: float, y: float, r: float) -> None:
+        self.items.setdefault((int(x // self.cell), int(y // self.cell)), []).append((x, y, r))
+
+
+def generate_forest(cfg: ForestConfig, base_xy: tuple[float, float],
+                    rng: np.random.Generator) -> Forest:
+    """A forest as configured; raises ``ConfigError`` if it cannot be packed that densely."""
+    grid = _Grid(2 * cfg.radius_max_m + cfg.min_spacing_m)
+    trees: list[tuple[float, float, float]] = []
+    for _ in range(cfg.trees * MAX_TRIES_PER_ITEM):
+        if len(trees) == cfg.trees:
+            break
+        r = float(rng.uniform(cfg.radius_min_m, cfg.radius_max_m))
+        x = float(rng.uniform(r, cfg.width_m - r))
+        y = float(rng.uniform(r, cfg.height_m - r))
+        if math.hypot(x - base_xy[0], y - base_xy[1]) < cfg.launch_clearance_m + r:
+            continue
+        if all(math.hypot(x - a, y - b) >= r + c + cfg.min_spacing_m for a, b, c in
+               grid.near(x, y)):
+            trees.append((x, y, r))
+            grid.add(x, y, r)
+    if len(trees) < cfg.trees:
+        raise ConfigError(f"forest.trees: only {len(trees)} of {cfg.trees} trunks fit in "
+                          f"{cfg.width_m} x {cfg.height_m} m with {cfg.min_spacing_m} m spacing")
+    persons: list[tuple[float, float]] = []
+    reach = cfg.person_clearance_m
+    for _ in range(max(cfg.persons, 1) * MAX_TRIES_PER_ITEM):
+        if len(persons) == cfg.persons:
+            break
+        x = float(rng.uniform(1.0, cfg.width_m - 1.0))
+        y = float(rng.uniform(1.0, cfg.height_m - 1.0))
+        if math.hypot(x - base_xy[0], y - base_xy[1]) < cfg.launch_clearance_m:
+            continue
+        clear = all(math.hypot(x - a, y - b) >= c + reach for a, b, c in grid.near(x, y))
+        apart = all(math.hypot(x - a, y - b) >= cfg.person_spacing_m for a, b in persons)
+        if clear and apart:
+            persons.append((x, y))
+    if len(persons) < cfg.persons:
+        raise ConfigError(f"forest.persons: no free ground left for {cfg.persons} persons")
+    return Forest(cfg.width_m, cfg.height_m, np.array(trees).reshape(-1, 3),
+                  np.array(persons).reshape(-1, 2), cfg.tree_height_m)
