@@ -23,6 +23,7 @@ import numpy as np
 
 from common.config import ControlConfig, DroneParams
 from common.drone import mixer_matrix
+from common.frames import quat_matrix
 
 
 @dataclass(frozen=True, slots=True)
@@ -39,7 +40,7 @@ class Kinematics:
     def from_state(position, orientation, velocity, angular_velocity) -> Kinematics:
         """Build from tuples as carried by ``DroneState`` (quaternion x, y, z, w)."""
         return Kinematics(np.asarray(position, float), np.asarray(velocity, float),
-                          quat_to_matrix(orientation), np.asarray(angular_velocity, float))
+                          quat_matrix(orientation), np.asarray(angular_velocity, float))
 
 
 def _zeros() -> np.ndarray:
@@ -62,16 +63,6 @@ class PidState:
     """The controller's memory: the velocity-error integral [m/s * s; world]."""
 
     vel_integral: tuple[float, float, float] = (0.0, 0.0, 0.0)
-
-
-def quat_to_matrix(q) -> np.ndarray:
-    """Rotation matrix of the unit quaternion (x, y, z, w)."""
-    x, y, z, w = (float(v) for v in q)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
 
 
 Vec = tuple[float, float, float]

@@ -16,12 +16,28 @@ import numpy as np
 
 from agents.control import Kinematics, PidState, control_step
 from agents.flight import GotoFlight
+from agents.replica import MapReplica
 from common.bus import Bus
 from common.config import MissionConfig
-from common.messages import AgentMode, AgentStatus, DroneState, RotorCommand, Vec3
+from common.frames import beam_ends, heading_to_world, yaw_of
+from common.grid import GridGeometry
+from common.inbox import drain
+from common.messages import (
+    AgentMode,
+    AgentStatus,
+    DroneState,
+    LidarScan,
+    MapSnapshot,
+    MapUpdate,
+    ObstacleReport,
+    RotorCommand,
+    Vec3,
+)
 
 log = logging.getLogger(__name__)
 STATUS_EVERY = 24  # frames between status messages (2 Hz at 48 Hz)
+RECENT_FRAMES = 48  # states kept to transform scans that arrive late
+MIN_REPORT_ALTITUDE_M = 0.3  # below this the levelled lidar would sweep the ground clutter
 
 
 class Outcome(StrEnum):
@@ -42,11 +58,18 @@ class AgentNode:
         self.pid = PidState()
         self.dt = cfg.sim.steps_per_frame / cfg.sim.physics_hz
         self.last_frame = -1
-        self.inbox: queue.SimpleQueue[DroneState] = queue.SimpleQueue()
+        self.recent: dict[int, DroneState] = {}  # the last few states by frame
+        self.map = MapReplica(GridGeometry(cfg.forest.width_m, cfg.forest.height_m,
+                                           cfg.map.resolution_m))
+        self.inbox: queue.SimpleQueue[object] = queue.SimpleQueue()
         keys = bus.keys
         self._cmd = bus.publisher(keys.drone_cmd(drone_id))
         self._status = bus.publisher(keys.drone_status(drone_id))
-        bus.subscribe(keys.drone_state(drone_id), DroneState, lambda _k, m: self.inbox.put(m))
+        self._obstacles = bus.publisher(keys.drone_obstacles(drone_id))
+        for key, cls in ((keys.drone_state(drone_id), DroneState),
+                         (keys.drone_scan(drone_id), LidarScan),
+                         (keys.map_update, MapUpdate)):
+            bus.subscribe(key, cls, lambda _k, m: self.inbox.put(m))
         self._token = bus.declare_token("agent", drone_id)  # last: we are ready to answer
 
     def step(self, state: DroneState) -> None:
@@ -75,17 +98,50 @@ class AgentNode:
                                          self.flight.mode.value, self.flight.target,
                                          self.flight.arrived))
 
-    def next_state(self, timeout: float) -> DroneState | None:
-        """The newest state in the inbox (older ones are skipped), waiting up to ``timeout``."""
-        try:
-            state = self.inbox.get(timeout=timeout)
-        except queue.Empty:
+    def report_scan(self, scan: LidarScan) -> ObstacleReport | None:
+        """Turn a scan into an obstacle report in the world frame, using the drone's state of
+        the same frame; None on the ground (it would map the grass) or without that state."""
+        state = self.recent.get(scan.frame)
+        if state is None or state.position[2] < MIN_REPORT_ALTITUDE_M:
             return None
-        while True:
-            try:
-                state = self.inbox.get_nowait()
-            except queue.Empty:
-                return state
+        ranges = scan.range_array
+        ends = heading_to_world(beam_ends(ranges, scan.angle_min, scan.angle_step),
+                                state.position, yaw_of(state.orientation))
+        report = ObstacleReport(self.drone_id, scan.frame, scan.sim_time, state.position,
+                                ends[:, :2].astype("<f4").tobytes(),
+                                (ranges < scan.max_range).astype(np.uint8).tobytes())
+        self._obstacles.put(report)
+        return report
+
+    def _sync_map(self) -> None:
+        if self.map.needs_snapshot:
+            snapshot = self.bus.query(self.bus.keys.map_snapshot, MapSnapshot, timeout=1.0)
+            if snapshot is not None:
+                self._guard(self.map.load, snapshot)
+
+    def _guard(self, apply, msg) -> None:
+        try:
+            apply(msg)
+        except ValueError as exc:  # a well-formed message that does not fit our map
+            self.bus.reject("map", self.bus.keys.map_update, str(exc))
+
+    def next_state(self, timeout: float) -> DroneState | None:
+        """Handle everything in the inbox and return the newest state (older ones are only
+        remembered), waiting up to ``timeout`` for something to arrive."""
+        newest = None
+        for msg in drain(self.inbox, timeout):
+            if isinstance(msg, DroneState):
+                self.recent[msg.frame] = msg
+                if newest is None or msg.frame > newest.frame:
+                    newest = msg
+            elif isinstance(msg, LidarScan):
+                self.report_scan(msg)
+            elif isinstance(msg, MapUpdate):
+                self._guard(self.map.apply, msg)
+        for frame in [f for f in self.recent if f < self.last_frame - RECENT_FRAMES]:
+            del self.recent[frame]
+        self._sync_map()
+        return newest
 
     def run(self, stop: threading.Event) -> Outcome:
         """Fly until landed after arriving, the sim-time limit, the world's loss, or ``stop``;

@@ -142,7 +142,10 @@ class Bus:
                 return
             sink(key, msg)
 
-        self.session.declare_subscriber(key_expr, zenoh.handlers.Callback(on_sample, indirect=False))
+        # run on Zenoh's network thread: no extra Python thread per subscriber, one hand-over
+        # less per message (measured +25 % lockstep speed), and it never blocks interpreter exit
+        self.session.declare_subscriber(key_expr,
+                                        zenoh.handlers.Callback(on_sample, indirect=False))
 
     def reject(self, counter: str, key: str, reason: str) -> None:
         """Count and log (rate-limited) one dropped message."""
@@ -151,6 +154,22 @@ class Bus:
             n = self.dropped[counter]
         if n <= 5 or n % 1000 == 0:
             log.warning("%s: dropped message #%d on %s: %s", self.name, n, key, reason)
+
+    def serve(self, key: str) -> Queryable:
+        """A queryable on ``key`` whose queries the node answers in its own loop."""
+        return Queryable(self.session.declare_queryable(key, zenoh.handlers.FifoChannel(64)),
+                         key)
+
+    def query(self, key: str, cls: type[T], timeout: float = 1.0) -> T | None:
+        """The first valid ``cls`` reply to a query on ``key`` (None if there is none)."""
+        for reply in self.session.get(key, timeout=timeout):
+            if reply.ok is None:
+                continue
+            try:
+                return decode(cls, reply.ok.payload.to_bytes())
+            except DecodeError as exc:
+                self.reject(key, key, str(exc))
+        return None
 
     def declare_token(self, role: str, node_id: str) -> zenoh.LivelinessToken:
         """Announce this process as ``alive/<role>/<node_id>`` for as long as the session lives."""
@@ -171,3 +190,23 @@ def serve_router(cfg: BusConfig, stop: threading.Event) -> None:
     with zenoh.open(zenoh_config(BusConfig(BusMode.ROUTER, cfg.listen, cfg.connect,
                                            cfg.config_file))):
         stop.wait()
+
+
+class Queryable:
+    """A queryable served from the node's own loop: ``answer`` replies to pending queries."""
+
+    def __init__(self, queryable: zenoh.Queryable, key: str) -> None:
+        self._q = queryable
+        self._key = key
+
+    def answer(self, reply: Callable[[str], Any | None]) -> int:
+        """Reply ``reply(parameters)`` (a message, or None for no reply) to every pending
+        query; return how many were answered."""
+        n = 0
+        while (query := self._q.try_recv()) is not None:
+            with query:
+                msg = reply(str(query.parameters))
+                if msg is not None:
+                    query.reply(self._key, encode(msg))
+                    n += 1
+        return n

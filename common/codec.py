@@ -76,6 +76,12 @@ def _to_str(value: Any, where: str) -> str:
     return value
 
 
+def _to_bytes(value: Any, where: str) -> bytes:
+    if type(value) is not bytes:
+        raise _fail(where, "bytes", value)
+    return value
+
+
 def _sequence(value: Any, where: str) -> list | tuple:
     if type(value) is not list and type(value) is not tuple:
         raise _fail(where, "a sequence", value)
@@ -84,7 +90,7 @@ def _sequence(value: Any, where: str) -> list | tuple:
 
 def _converter(hint: Any) -> Converter:
     """A function that checks and converts one decoded value of type ``hint``."""
-    simple = {float: _to_float, int: _to_int, bool: _to_bool, str: _to_str}
+    simple = {float: _to_float, int: _to_int, bool: _to_bool, str: _to_str, bytes: _to_bytes}
     if hint in simple:
         return simple[hint]
     origin, args = typing.get_origin(hint), typing.get_args(hint)

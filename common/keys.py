@@ -37,6 +37,24 @@ class Keys:
     def drone_status(self, drone_id: str) -> str:
         return f"{self.prefix}/drone/{drone_id}/status"
 
+    def drone_scan(self, drone_id: str) -> str:
+        return f"{self.prefix}/drone/{drone_id}/scan"
+
+    def drone_sighting(self, drone_id: str) -> str:
+        return f"{self.prefix}/drone/{drone_id}/sighting"
+
+    def drone_obstacles(self, drone_id: str) -> str:
+        return f"{self.prefix}/drone/{drone_id}/obstacles"
+
+    @property
+    def map_update(self) -> str:
+        return f"{self.prefix}/map/update"
+
+    @property
+    def map_snapshot(self) -> str:
+        """Queryable: the coordinator answers with the whole map."""
+        return f"{self.prefix}/map"
+
     def all_drones(self, topic: str) -> str:
         """Key expression matching ``topic`` (e.g. ``"cmd"``) of every drone."""
         return f"{self.prefix}/drone/*/{topic}"

@@ -16,6 +16,8 @@ from dataclasses import dataclass
 from enum import StrEnum
 from typing import ClassVar
 
+import numpy as np
+
 from common.keys import valid_name
 
 Vec3 = tuple[float, float, float]
@@ -119,6 +121,7 @@ class EventKind(StrEnum):
     """Things the world reports as they happen."""
 
     STARTED = "started"
+    COLLISION = "collision"
     AGENT_SILENT = "agent_silent"
     AGENT_BACK = "agent_back"
     FAILSAFE = "failsafe"
@@ -145,3 +148,156 @@ class WorldEvent:
         EventKind(self.kind)
         if len(self.detail) > 1000:
             raise ValueError("detail longer than 1000 characters")
+
+
+def _array(data: bytes, dtype: str, field: str, width: int = 1) -> np.ndarray:
+    """``data`` as a read-only numpy array of ``dtype`` (little-endian), ``width`` per row."""
+    item = np.dtype(dtype).itemsize * width
+    if len(data) % item:
+        raise ValueError(f"{field}: {len(data)} bytes is not a whole number of items")
+    out = np.frombuffer(data, dtype=dtype)
+    return out.reshape(-1, width) if width > 1 else out
+
+
+def _finite(values: np.ndarray, field: str) -> None:
+    if values.size and not np.isfinite(values).all():
+        raise ValueError(f"{field}: contains a non-finite number")
+
+
+@dataclass(frozen=True, slots=True)
+class LidarScan:
+    """One sweep of drone ``drone_id``'s stabilised horizontal lidar at control frame ``frame``.
+
+    Beam i points at ``angle_min + i * angle_step`` [rad] from body x towards body y, in the
+    horizontal plane through the drone (the scanner is levelled; its heading follows the body).
+    ``ranges`` holds float32 distances [m]; ``max_range`` means the beam hit nothing.
+    """
+
+    SCHEMA: ClassVar[int] = 1
+    KEY_ID_FIELD: ClassVar[str] = "drone_id"
+
+    sender: str
+    drone_id: str
+    frame: int
+    sim_time: float
+    angle_min: float
+    angle_step: float
+    max_range: float
+    ranges: bytes
+
+    @property
+    def range_array(self) -> np.ndarray:
+        return _array(self.ranges, "<f4", "ranges")
+
+    def check(self) -> None:
+        _check_name(self.drone_id, "drone_id")
+        _check_frame(self.frame)
+        r = self.range_array
+        _finite(r, "ranges")
+        if not 0 < self.max_range <= 1000:
+            raise ValueError(f"max_range {self.max_range} outside (0, 1000]")
+        if r.size and (r.min() < 0 or r.max() > self.max_range):
+            raise ValueError("ranges outside [0, max_range]")
+
+
+@dataclass(frozen=True, slots=True)
+class PersonSighting:
+    """A person seen by drone ``drone_id``'s downward detector: the offset from the drone to
+    the person [m] in the drone's heading frame (x forward, y left, z up, levelled)."""
+
+    SCHEMA: ClassVar[int] = 1
+    KEY_ID_FIELD: ClassVar[str] = "drone_id"
+
+    sender: str
+    drone_id: str
+    frame: int
+    sim_time: float
+    offset: Vec3
+
+    def check(self) -> None:
+        _check_name(self.drone_id, "drone_id")
+        _check_frame(self.frame)
+
+
+@dataclass(frozen=True, slots=True)
+class ObstacleReport:
+    """What one lidar sweep showed, in the world frame: the sensor ``origin`` [m] and, per beam,
+    its end point (x, y float32 pairs [m], in ``ends``) and whether it hit something there
+    (``hits``, one byte per beam, 1 = hit). Free space lies along every beam before its end."""
+
+    SCHEMA: ClassVar[int] = 1
+    KEY_ID_FIELD: ClassVar[str] = "sender"
+
+    sender: str
+    frame: int
+    sim_time: float
+    origin: Vec3
+    ends: bytes
+    hits: bytes
+
+    @property
+    def end_array(self) -> np.ndarray:
+        return _array(self.ends, "<f4", "ends", width=2)
+
+    @property
+    def hit_array(self) -> np.ndarray:
+        return _array(self.hits, "u1", "hits").astype(bool)
+
+    def check(self) -> None:
+        _check_frame(self.frame)
+        ends = self.end_array
+        _finite(ends, "ends")
+        if len(ends) != len(self.hits):
+            raise ValueError(f"{len(ends)} beam ends but {len(self.hits)} hit flags")
+
+
+@dataclass(frozen=True, slots=True)
+class MapUpdate:
+    """Cells of the shared map whose state changed: flat indices (``cells``, uint32) and their
+    new ``common.grid.Cell`` states (``states``, uint8). ``seq`` counts updates from 1; an update
+    applies on top of snapshot or update ``seq - 1``."""
+
+    SCHEMA: ClassVar[int] = 1
+    KEY_ID_FIELD: ClassVar[str] = ""
+
+    sender: str
+    seq: int
+    sim_time: float
+    cells: bytes
+    states: bytes
+
+    @property
+    def cell_array(self) -> np.ndarray:
+        return _array(self.cells, "<u4", "cells")
+
+    @property
+    def state_array(self) -> np.ndarray:
+        return _array(self.states, "u1", "states")
+
+    def check(self) -> None:
+        if self.seq < 1:
+            raise ValueError(f"seq {self.seq} < 1")
+        if len(self.cell_array) != len(self.states):
+            raise ValueError("cells and states differ in length")
+        if self.states and max(self.states) > 2:
+            raise ValueError("unknown cell state")
+
+
+@dataclass(frozen=True, slots=True)
+class MapSnapshot:
+    """The whole shared map after update ``seq``: a ``ny`` x ``nx`` grid of ``resolution`` [m]
+    cells, row-major uint8 ``common.grid.Cell`` states, zlib-compressed in ``states``."""
+
+    SCHEMA: ClassVar[int] = 1
+    KEY_ID_FIELD: ClassVar[str] = ""
+
+    sender: str
+    seq: int
+    nx: int
+    ny: int
+    resolution: float
+    states: bytes
+
+    def check(self) -> None:
+        if self.seq < 0 or not 0 < self.nx <= 100_000 or not 0 < self.ny <= 100_000:
+            raise ValueError("bad seq or grid size")

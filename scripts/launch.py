@@ -28,6 +28,7 @@ sys.path.insert(0, str(ROOT))
 
 from common.cli import add_mission_arguments, mission_config_from_args, vec3  # noqa: E402
 from common.config import ConfigError, MissionConfig  # noqa: E402
+from common.files import write_json  # noqa: E402
 from common.process import (  # noqa: E402
     EXIT_FAILED,
     EXIT_INTERRUPTED,
@@ -35,6 +36,7 @@ from common.process import (  # noqa: E402
     EXIT_TIMEOUT,
     EXIT_USAGE,
 )
+from coordinator.evaluation import evaluate_run  # noqa: E402
 
 GRACE_S = 5.0
 TARGET_SPACING_M = 0.5  # drone i flies to --goto + (i * spacing, 0, 0)
@@ -79,7 +81,8 @@ def bus_args(layout: Layout, port: int, hub: bool) -> list[str]:
 
 
 def plan_children(cfg: MissionConfig, mission_args: list[str], goto: tuple[float, float, float],
-                  layout: Layout, port: int, gui: bool = False) -> list[Child]:
+                  layout: Layout, port: int, gui: bool = False,
+                  run_dir: Path | None = None) -> list[Child]:
     """The processes of one mission, in start order."""
     py = [sys.executable, "-m"]
     children = []
@@ -88,7 +91,11 @@ def plan_children(cfg: MissionConfig, mission_args: list[str], goto: tuple[float
                                                     f"tcp/127.0.0.1:{port}"]))
     children.append(Child("world", "world", [*py, "world", *mission_args,
                                              *(["--gui"] if gui else []),
+                                             *(["--run-dir", str(run_dir)] if run_dir else []),
                                              *bus_args(layout, port, hub=True)]))
+    children.append(Child("coordinator", "coordinator", [
+        *py, "coordinator", *mission_args, *(["--run-dir", str(run_dir)] if run_dir else []),
+        *bus_args(layout, port, False)]))
     for i, drone in enumerate(cfg.drone_ids):
         target = f"{goto[0] + TARGET_SPACING_M * i},{goto[1]},{goto[2]}"
         children.append(Child("agent", drone, [*py, "agents", "--id", drone, "--goto", target,
@@ -245,7 +252,7 @@ def main(argv: list[str] | None = None) -> int:
     code = EXIT_FAILED
     try:
         children = plan_children(cfg, forwarded, args.goto, Layout(args.layout), free_port(),
-                                 args.gui)
+                                 args.gui, run_dir)
         for child in children:
             sup.start(child)
         print("launcher: started " + ", ".join(f"{c.name} ({c.proc.pid})" for c in children
@@ -260,8 +267,22 @@ def main(argv: list[str] | None = None) -> int:
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
         sup.stop_all()
     if code == EXIT_OK:
+        write_report(run_dir)
         print("launcher: mission complete")
     return code
+
+
+def write_report(run_dir: Path) -> None:
+    """Judge the run against the ground truth; write ``report.json``."""
+    try:
+        report = evaluate_run(run_dir)
+    except FileNotFoundError as exc:
+        print(f"launcher: no evaluation: {exc.filename} is missing", file=sys.stderr)
+        return
+    write_json(run_dir / "report.json", report)
+    m = report["map"]
+    print(f"launcher: map recall {m['recall']:.3f}, precision {m['precision']:.3f}, "
+          f"collisions {report['collisions']}; report in {run_dir / 'report.json'}")
 
 
 if __name__ == "__main__":

@@ -5,21 +5,34 @@ from __future__ import annotations
 import argparse
 import sys
 import threading
+from pathlib import Path
+
+import numpy as np
 
 from common.bus import Bus, BusConfig, add_bus_arguments, bus_config_from_args
 from common.cli import ConfigError, add_mission_arguments, mission_config_from_args
 from common.config import MissionConfig
 from common.keys import Keys
 from common.process import EXIT_OK, EXIT_USAGE, setup_logging, stop_on_signals
-from world.layout import launch_positions
+from world.forest import generate_forest
+from world.layout import BASE_XY, launch_positions
 from world.node import WorldNode
+from world.perception import Perception
 from world.physics import Physics
 
 
-def run(cfg: MissionConfig, bus_cfg: BusConfig, stop: threading.Event, gui: bool = False) -> int:
+def run(cfg: MissionConfig, bus_cfg: BusConfig, stop: threading.Event, gui: bool = False,
+        run_dir: Path | None = None) -> int:
+    forest_rng, sensor_rng = np.random.default_rng(cfg.seed).spawn(2)
+    forest = generate_forest(cfg.forest, BASE_XY, forest_rng)
+    if run_dir is not None:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        forest.write(run_dir / "ground_truth.json")  # for the evaluation; nobody else reads it
     with (Bus(bus_cfg, Keys(cfg.name), "world") as bus,
           Physics(cfg.drone, cfg.sim.physics_hz, launch_positions(cfg), gui=gui) as physics):
-        WorldNode(cfg, bus, physics, cfg.drone_ids).run(stop)
+        physics.add_forest(forest.trees, forest.tree_height_m, forest.persons)
+        perception = Perception(cfg, physics, forest, list(cfg.drone_ids), sensor_rng)
+        WorldNode(cfg, bus, physics, cfg.drone_ids, perception, run_dir).run(stop)
     return EXIT_OK
 
 
@@ -27,6 +40,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m world", description=__doc__)
     add_mission_arguments(parser)
     parser.add_argument("--gui", action="store_true", help="open PyBullet's 3D window")
+    parser.add_argument("--run-dir", type=Path, default=None,
+                        help="write the ground truth and the world's results here")
     add_bus_arguments(parser)
     args = parser.parse_args(argv)
     try:
@@ -37,7 +52,11 @@ def main(argv: list[str] | None = None) -> int:
     setup_logging("world")
     stop = threading.Event()
     stop_on_signals(stop)
-    return run(cfg, bus_config_from_args(args), stop, gui=args.gui)
+    try:
+        return run(cfg, bus_config_from_args(args), stop, gui=args.gui, run_dir=args.run_dir)
+    except ConfigError as exc:  # e.g. a forest too dense to generate
+        print(f"world: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
 
 
 if __name__ == "__main__":

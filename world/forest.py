@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from common.config import ConfigError, ForestConfig
+from common.files import write_json
 
 MAX_TRIES_PER_ITEM = 500
 
@@ -45,9 +46,11 @@ class Forest:
                       float(data["tree_height_m"]))
 
     def write(self, path: Path) -> None:
-        tmp = path.with_suffix(".tmp")
-        tmp.write_text(json.dumps(self.to_json()))
-        tmp.replace(path)
+        write_json(path, self.to_json())
+
+    @staticmethod
+    def read(path: Path) -> Forest:
+        return Forest.from_json(json.loads(Path(path).read_text()))
 
 
 class _Grid:

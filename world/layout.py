@@ -1,14 +1,19 @@
-"""Where drones rest before take-off: a row along x near the base corner of the area."""
+"""Where drones rest before take-off: a small grid at the base corner of the area."""
 
 from __future__ import annotations
+
+import math
 
 from common.config import MissionConfig
 
 BASE_XY = (1.0, 1.0)  # m, world frame
-SPACING_M = 0.5
+SPACING_M = 0.6
 
 
 def launch_positions(cfg: MissionConfig) -> list[tuple[float, float, float]]:
-    """Resting positions [m; world] of the mission's drones, in ``cfg.drone_ids`` order."""
+    """Resting positions [m; world] of the mission's drones, in ``cfg.drone_ids`` order: rows
+    of ceil(sqrt(n)) drones, ``SPACING_M`` apart, from the base point."""
     z = cfg.drone.height_m / 2
-    return [(BASE_XY[0] + SPACING_M * i, BASE_XY[1], z) for i in range(cfg.drones)]
+    cols = max(1, math.ceil(math.sqrt(cfg.drones)))
+    return [(BASE_XY[0] + SPACING_M * (i % cols), BASE_XY[1] + SPACING_M * (i // cols), z)
+            for i in range(cfg.drones)]

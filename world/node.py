@@ -17,17 +17,28 @@ import threading
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
 from agents.control import Kinematics
 from common.bus import Bus
 from common.config import MissionConfig
-from common.messages import DroneState, EventKind, RotorCommand, WorldEvent
+from common.files import write_json
+from common.messages import (
+    DroneState,
+    EventKind,
+    LidarScan,
+    PersonSighting,
+    RotorCommand,
+    WorldEvent,
+)
 from world.failsafe import Failsafe, failsafe_step, on_ground
-from world.physics import Physics
+from world.perception import Perception
+from world.physics import BodyState, Physics
 
 log = logging.getLogger(__name__)
+
 AGENT_ROLE = "agent"
 
 
@@ -48,8 +59,11 @@ class WorldNode:
     """Lockstep or real-time stepping of ``physics`` for the drones ``drone_ids``."""
 
     def __init__(self, cfg: MissionConfig, bus: Bus, physics: Physics,
-                 drone_ids: Sequence[str]) -> None:
+                 drone_ids: Sequence[str], perception: Perception | None = None,
+                 run_dir: Path | None = None) -> None:
         self.cfg = cfg
+        self.perception = perception
+        self.run_dir = run_dir
         self.bus = bus
         self.physics = physics
         self.ids = list(drone_ids)
@@ -61,6 +75,9 @@ class WorldNode:
         self._inbox: queue.SimpleQueue[tuple] = queue.SimpleQueue()
         keys = bus.keys
         self._state_pubs = [bus.publisher(keys.drone_state(d)) for d in self.ids]
+        self._sensor_pubs = {(LidarScan, d): bus.publisher(keys.drone_scan(d)) for d in self.ids}
+        self._sensor_pubs.update({(PersonSighting, d): bus.publisher(keys.drone_sighting(d))
+                                  for d in self.ids})
         self._events = bus.publisher(keys.world_event)
         bus.subscribe(keys.all_drones("cmd"), RotorCommand,
                       lambda _key, msg: self._inbox.put(("cmd", msg)))
@@ -118,12 +135,16 @@ class WorldNode:
                 self._handle(self._inbox.get(timeout=min(remaining, 0.1)))
         return True
 
-    def _publish_states(self) -> None:
+    def _publish_states(self) -> list[BodyState]:
         t = self.sim_time
-        for i, (d, pub) in enumerate(zip(self.ids, self._state_pubs)):
-            s = self.physics.state(i)
+        states = [self.physics.state(i) for i in range(len(self.ids))]
+        for d, pub, s in zip(self.ids, self._state_pubs, states):
             pub.put(DroneState("world", d, self.frame, t, s.position, s.orientation, s.velocity,
                                s.angular_velocity, self.links[d].failsafe is not None))
+        if self.perception is not None:
+            for msg in self.perception.observe(self.frame, t, states):
+                self._sensor_pubs[type(msg), msg.drone_id].put(msg)
+        return states
 
     def _gather(self) -> None:
         """Lockstep: take commands until every awaited agent answered this frame, or timeout."""
@@ -189,6 +210,10 @@ class WorldNode:
         self._apply()
         self.physics.step(self.cfg.sim.steps_per_frame)
         self.frame += 1
+        if self.perception is not None:
+            after = [self.physics.state(i) for i in range(len(self.ids))]
+            for drone, what in self.perception.judge(self.sim_time, after):
+                self.event(EventKind.COLLISION, drone, f"hit {what}")
 
     def run(self, stop: threading.Event) -> None:
         """Step until ``stop`` is set or ``sim.max_sim_time_s`` has passed."""
@@ -204,3 +229,7 @@ class WorldNode:
                 if ahead > 0:
                     stop.wait(ahead)
         self.event(EventKind.STOPPED, detail=f"at {self.sim_time:.2f} s sim time")
+        if self.run_dir is not None and self.perception is not None:
+            results = {"sim_time_s": self.sim_time, "frames": self.frame,
+                       "silences": self.silences, **self.perception.results()}
+            write_json(self.run_dir / "world_results.json", results)

@@ -17,6 +17,10 @@ from common.config import DroneParams
 from common.drone import SPIN, rotor_positions
 
 URDF = Path(__file__).with_name("assets") / "cf2x.urdf"
+TRUNKS_PER_BODY = 64  # static compound bodies of this many trunks keep the broadphase cheap
+PERSON_SIZE = (0.5, 1.7, 0.25)  # m: a person lying on the ground
+TRUNK_COLOUR = [0.45, 0.3, 0.15, 1.0]
+PERSON_COLOUR = [1.0, 0.4, 0.0, 1.0]
 
 
 @dataclass(frozen=True, slots=True)
@@ -51,6 +55,9 @@ class Physics:
                              localInertiaDiagonal=[params.ixx, params.iyy, params.izz],
                              linearDamping=0.0, angularDamping=0.0, physicsClientId=c)
             self.drones.append(body)
+        self.gui = gui
+        self.tree_bodies: set[int] = set()
+        self.person_bodies: list[int] = []
         self._rotor_pos = [list(map(float, r)) for r in rotor_positions(params)]
         self._rpm = np.zeros((len(self.drones), 4))
         self.steps = 0
@@ -86,6 +93,58 @@ class Physics:
                                       physicsClientId=c)
             p.stepSimulation(physicsClientId=c)
         self.steps += n
+
+    def add_forest(self, trees: np.ndarray, tree_height: float, persons: np.ndarray) -> None:
+        """Static trunks (rows x, y, radius [m]) as compound bodies of up to
+        ``TRUNKS_PER_BODY`` nearby trunks each, and persons (rows x, y) lying on the ground."""
+        c = self.client
+        order = np.lexsort((trees[:, 1] // 8.0, trees[:, 0] // 8.0)) if len(trees) else []
+        ordered = trees[order] if len(trees) else trees
+        for start in range(0, len(ordered), TRUNKS_PER_BODY):
+            chunk = ordered[start:start + TRUNKS_PER_BODY]
+            n = len(chunk)
+            frames = [[float(x), float(y), tree_height / 2] for x, y, _ in chunk]
+            radii = [float(r) for r in chunk[:, 2]]
+            shape = p.createCollisionShapeArray([p.GEOM_CYLINDER] * n, radii=radii,
+                                                lengths=[tree_height] * n,
+                                                collisionFramePositions=frames,
+                                                physicsClientId=c)
+            visual = -1
+            if self.gui:
+                visual = p.createVisualShapeArray([p.GEOM_CYLINDER] * n, radii=radii,
+                                                  lengths=[tree_height] * n,
+                                                  visualFramePositions=frames,
+                                                  rgbaColors=[TRUNK_COLOUR] * n,
+                                                  physicsClientId=c)
+            body = p.createMultiBody(0, shape, visual, [0, 0, 0], useMaximalCoordinates=True,
+                                     physicsClientId=c)
+            self.tree_bodies.add(body)
+        half = [v / 2 for v in PERSON_SIZE]
+        for x, y in persons:
+            shape = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=c)
+            visual = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=PERSON_COLOUR,
+                                         physicsClientId=c)
+            self.person_bodies.append(p.createMultiBody(
+                0, shape, visual, [float(x), float(y), half[2]], useMaximalCoordinates=True,
+                physicsClientId=c))
+
+    def cast_rays(self, starts: np.ndarray, ends: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """First hit along each segment: (hit fraction in [0, 1], 1 if none; body id, -1)."""
+        fractions = np.ones(len(starts))
+        bodies = np.full(len(starts), -1, dtype=np.int64)
+        step = p.MAX_RAY_INTERSECTION_BATCH_SIZE
+        for lo in range(0, len(starts), step):
+            hits = p.rayTestBatch(starts[lo:lo + step].tolist(), ends[lo:lo + step].tolist(),
+                                  physicsClientId=self.client)
+            for i, hit in enumerate(hits):
+                if hit[0] >= 0:
+                    bodies[lo + i], fractions[lo + i] = hit[0], hit[2]
+        return fractions, bodies
+
+    def touching(self, index: int) -> set[int]:
+        """Bodies in contact with drone ``index`` now."""
+        return {cp[2] for cp in p.getContactPoints(bodyA=self.drones[index],
+                                                    physicsClientId=self.client)}
 
     def state(self, index: int) -> BodyState:
         body, c = self.drones[index], self.client

@@ -6,12 +6,17 @@ import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from agents.node import AgentNode, Outcome
 from common.bus import Bus
 from common.config import MissionConfig
 from common.messages import DroneState, Vec3, WorldEvent
+from coordinator.node import CoordinatorNode
+from world.forest import Forest
 from world.layout import launch_positions
 from world.node import WorldNode
+from world.perception import Perception
 from world.physics import BodyState, Physics
 
 
@@ -45,6 +50,8 @@ class Flight:
     observer: Observer
     outcomes: dict[str, object]
     final: list[BodyState]
+    agents: dict[str, AgentNode]
+    coordinator: CoordinatorNode | None
 
 
 def start_thread(target: Callable[[], object]) -> tuple[threading.Thread, list[object]]:
@@ -56,16 +63,25 @@ def start_thread(target: Callable[[], object]) -> tuple[threading.Thread, list[o
 
 def fly_agents(cfg: MissionConfig, make_bus: Callable[[str], Bus], targets: dict[str, Vec3],
                agent_loop: Callable[[AgentNode, threading.Event], object] | None = None,
-               timeout_s: float = 120.0) -> Flight:
-    """Run the world until ``cfg.sim.max_sim_time_s`` with one agent per target."""
+               timeout_s: float = 120.0, forest: Forest | None = None,
+               coordinator: bool = False) -> Flight:
+    """Run the world until ``cfg.sim.max_sim_time_s`` with one agent per target, in ``forest``
+    (none: an empty field) and with a coordinator if asked."""
     world_bus = make_bus("world")
     observer = Observer(make_bus("observer"))
     stop = threading.Event()
+    coord = CoordinatorNode(cfg, make_bus("coordinator")) if coordinator else None
+    coord_run = start_thread(lambda: coord.run(stop)) if coord else None
     agents = {d: AgentNode(cfg, make_bus(f"agent-{d}"), d, t) for d, t in targets.items()}
     loop = agent_loop or (lambda a, s: a.run(s))
     runs = {d: start_thread(lambda a=a: loop(a, stop)) for d, a in agents.items()}
     with Physics(cfg.drone, cfg.sim.physics_hz, launch_positions(cfg)) as physics:
-        world = WorldNode(cfg, world_bus, physics, cfg.drone_ids)
+        perception = None
+        if forest is not None:
+            physics.add_forest(forest.trees, forest.tree_height_m, forest.persons)
+            perception = Perception(cfg, physics, forest, list(cfg.drone_ids),
+                                    np.random.default_rng(cfg.seed))
+        world = WorldNode(cfg, world_bus, physics, cfg.drone_ids, perception)
         world_thread, _ = start_thread(lambda: world.run(threading.Event()))
         world_thread.join(timeout_s)
         alive = world_thread.is_alive()
@@ -73,9 +89,11 @@ def fly_agents(cfg: MissionConfig, make_bus: Callable[[str], Bus], targets: dict
         stop.set()
         for thread, _ in runs.values():
             thread.join(10)
+        if coord_run is not None:
+            coord_run[0].join(10)
     assert not alive, "the world did not finish in time"
     outcomes = {d: r[0] if r else None for d, (_, r) in runs.items()}
-    return Flight(world, observer, outcomes, final)
+    return Flight(world, observer, outcomes, final, agents, coord)
 
 
 __all__ = ["Flight", "Observer", "Outcome", "fly_agents", "start_thread"]

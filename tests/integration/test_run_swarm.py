@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 
 pytestmark = pytest.mark.slow
+NO_TREES = ("--set", "forest.trees=0")  # the goto flight flies straight: nothing to plan around
 
 
 def launch(repo_root: Path, *args: str) -> subprocess.Popen:
@@ -38,19 +39,21 @@ def wait_for(condition, timeout: float, what: str) -> None:
 
 def test_one_drone_flies_to_its_target_and_the_launcher_exits_0(repo_root, tmp_path,
                                                                    mission) -> None:
-    proc = launch(repo_root, "--drones", "1", "--goto", "5,5,2", "--no-dashboard",
+    proc = launch(repo_root, "--drones", "1", "--goto", "5,5,2", "--no-dashboard", *NO_TREES,
                   "--mission", mission, "--run-dir", str(tmp_path))
     out, err = proc.communicate(timeout=240)
     assert proc.returncode == 0, err
     assert "mission complete" in out
     roles = {(p["role"], p["id"]) for p in json.loads((tmp_path / "processes.json").read_text())}
-    assert roles == {("world", "world"), ("agent", "d1")}
+    assert roles == {("world", "world"), ("coordinator", "coordinator"), ("agent", "d1")}
     assert "landed" in (tmp_path / "agent-d1.log").read_text()
+    report = json.loads((tmp_path / "report.json").read_text())
+    assert report["collisions"] == 0 and report["map"]["occupied_cells"] == 0  # no trees
 
 
 def test_a_flight_that_cannot_finish_in_time_fails_naming_the_cause(repo_root, tmp_path,
                                                                     mission) -> None:
-    proc = launch(repo_root, "--goto", "5,5,2", "--time-limit", "3", "--no-dashboard",
+    proc = launch(repo_root, "--goto", "5,5,2", "--time-limit", "3", "--no-dashboard", *NO_TREES,
                   "--mission", mission, "--run-dir", str(tmp_path))
     _, err = proc.communicate(timeout=240)
     assert proc.returncode == 3
@@ -64,7 +67,7 @@ def test_a_signal_stops_every_process_it_started(repo_root, tmp_path, mission, s
     proc = launch(repo_root, "--drones", "2", "--goto", "20,20,2", "--no-dashboard",
                   "--mission", mission, "--run-dir", str(tmp_path))
     manifest = tmp_path / "processes.json"
-    wait_for(lambda: manifest.exists() and len(json.loads(manifest.read_text())) == 3, 60,
+    wait_for(lambda: manifest.exists() and len(json.loads(manifest.read_text())) == 4, 60,
              "every process to start")
     time.sleep(delay)  # at different moments of the mission: start-up, flight
     proc.send_signal(sig)

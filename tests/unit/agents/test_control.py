@@ -10,9 +10,10 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from agents.control import Kinematics, PidState, Setpoint, control_step, mix, quat_to_matrix
+from agents.control import Kinematics, PidState, Setpoint, control_step, mix
 from common.config import ControlConfig, DroneParams
 from common.drone import mixer_matrix
+from common.frames import quat_matrix
 from world.physics import Physics
 
 PARAMS = DroneParams()
@@ -88,7 +89,7 @@ def test_mixing_is_exact_inside_the_limits() -> None:
 
 def test_control_step_is_a_pure_function() -> None:
     kin = Kinematics(np.array([0.1, 0.2, 0.9]), np.array([0.1, 0.0, -0.1]),
-                     quat_to_matrix((0.02, -0.01, 0.1, math.sqrt(1 - 0.0105))), np.zeros(3))
+                     quat_matrix((0.02, -0.01, 0.1, math.sqrt(1 - 0.0105))), np.zeros(3))
     sp = Setpoint(np.array([1.0, 1.0, 1.0]))
     a = control_step(PARAMS, GAINS, kin, sp, PidState(), DT)
     b = control_step(PARAMS, GAINS, kin, sp, PidState(), DT)

@@ -1,0 +1,44 @@
+"""``python -m coordinator``: the coordinator process (shared map)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import threading
+from pathlib import Path
+
+from common.bus import Bus, BusConfig, add_bus_arguments, bus_config_from_args
+from common.cli import ConfigError, add_mission_arguments, mission_config_from_args
+from common.config import MissionConfig
+from common.keys import Keys
+from common.process import EXIT_OK, EXIT_USAGE, setup_logging, stop_on_signals
+from coordinator.node import CoordinatorNode
+
+
+def run(cfg: MissionConfig, bus_cfg: BusConfig, stop: threading.Event,
+        run_dir: Path | None = None) -> int:
+    with Bus(bus_cfg, Keys(cfg.name), "coordinator") as bus:
+        CoordinatorNode(cfg, bus, run_dir).run(stop)
+    return EXIT_OK
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m coordinator", description=__doc__)
+    add_mission_arguments(parser)
+    parser.add_argument("--run-dir", type=Path, default=None,
+                        help="write the final map and the coordinator's results here")
+    add_bus_arguments(parser)
+    args = parser.parse_args(argv)
+    try:
+        cfg = mission_config_from_args(args)
+    except ConfigError as exc:
+        print(f"coordinator: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    setup_logging("coordinator")
+    stop = threading.Event()
+    stop_on_signals(stop)
+    return run(cfg, bus_config_from_args(args), stop, args.run_dir)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,39 @@
+"""A drone flown past known trunks builds the shared map: world, agent and coordinator, each
+with its own Zenoh session, in lockstep."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from common.config import load_config
+from common.grid import Cell
+from tests.integration.harness import fly_agents
+from world.forest import Forest
+
+TRUNKS = np.array([[4.5, 2.5, 0.3], [3.0, 5.0, 0.3], [7.0, 5.5, 0.25], [9.5, 7.0, 0.2]])
+
+
+def test_a_flight_past_trunks_maps_them_occupied_and_the_beams_free(make_bus, mission) -> None:
+    cfg = load_config(None, {"name": mission, "sim.max_sim_time_s": 16.0, "flight.hold_s": 60.0,
+                             "sim.cmd_timeout_s": 5.0, "forest.width_m": 12.0,
+                             "forest.height_m": 12.0})
+    forest = Forest(12.0, 12.0, TRUNKS, np.zeros((0, 2)), 8.0)
+    flight = fly_agents(cfg, make_bus, {"d1": (8.0, 8.0, 1.5)}, forest=forest,
+                        coordinator=True)
+    coord = flight.coordinator
+    assert coord is not None and coord.reports["d1"] > 50
+    assert not flight.world.perception.records["d1"].collisions
+    states = coord.grid.states()
+    centres = coord.geometry.centers(np.flatnonzero(states == Cell.OCCUPIED))
+    gap = np.hypot(centres[:, 0, None] - TRUNKS[:, 0], centres[:, 1, None] - TRUNKS[:, 1])
+    gap -= TRUNKS[:, 2]
+    assert np.all(gap.min(axis=1) < 0.2)  # every occupied cell is on a trunk's skin
+    for x, y, r in TRUNKS:  # and every trunk is in the map
+        assert np.any(np.abs(np.hypot(centres[:, 0] - x, centres[:, 1] - y) - r) < 0.15)
+    path = np.column_stack([np.linspace(2.0, 7.5, 40), np.linspace(2.0, 7.5, 40)])
+    assert np.all(states[coord.geometry.index_of(path)] == Cell.FREE)  # the beams' free space
+    agent = flight.agents["d1"]
+    for _ in range(10):  # let the last map update reach the agent's replica
+        agent.next_state(0.1)
+    assert agent.map.seq == coord.seq
+    assert np.array_equal(agent.map.states, coord.published)

@@ -1,0 +1,47 @@
+"""The lidar and the detector against real PyBullet geometry."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from common.config import load_config
+from common.frames import beam_ends, heading_to_world
+from world.physics import Physics
+from world.sensors import in_detector_view, lidar_angles, lidar_ranges, lidar_rays
+
+CFG = load_config()
+
+
+def scan(position, yaw, trees):
+    sensors = CFG.sensors
+    with Physics(CFG.drone, 240, [position]) as physics:
+        physics.add_forest(np.array(trees, float), 8.0, np.zeros((0, 2)))
+        starts, ends = lidar_rays(np.array(position), yaw, sensors)
+        fractions, _ = physics.cast_rays(starts, ends)
+    return lidar_ranges(fractions, sensors, np.random.default_rng(0))
+
+
+def test_a_drone_yawed_90_degrees_sees_a_known_trunk_where_it_really_is() -> None:
+    position, yaw = (5.0, 5.0, 1.0), math.pi / 2
+    trunk = (5.0, 8.0, 0.3)  # 3 m north of the drone: straight ahead when yawed 90 degrees
+    ranges = scan(position, yaw, [trunk])
+    a0, step = lidar_angles(CFG.sensors)
+    assert abs(ranges[0] - (3.0 - 0.3)) < 0.05  # beam 0 looks along body x
+    hit = ranges < CFG.sensors.lidar_range_m
+    world = heading_to_world(beam_ends(ranges, a0, step), position, yaw)[hit]
+    distance_to_axis = np.hypot(world[:, 0] - trunk[0], world[:, 1] - trunk[1])
+    assert np.all(np.abs(distance_to_axis - trunk[2]) < 0.05)  # every hit on that trunk's skin
+
+
+def test_beams_that_hit_nothing_report_the_maximum_range() -> None:
+    ranges = scan((5.0, 5.0, 1.0), 0.0, [(5.0, 8.0, 0.3)])
+    misses = ranges == CFG.sensors.lidar_range_m
+    assert misses.sum() > 0.8 * len(ranges)
+
+
+def test_the_detector_cone_looks_down_and_is_bounded() -> None:
+    drone = np.array([0.0, 0.0, 3.0])
+    targets = np.array([[0.0, 0.0, 0.1], [2.8, 0.0, 0.1], [3.2, 0.0, 0.1], [0.0, 0.0, 4.0]])
+    assert in_detector_view(drone, targets, CFG.sensors).tolist() == [True, True, False, False]

@@ -1,0 +1,144 @@
+"""What the world senses and judges each frame beyond the dynamics: lidar scans, person
+sightings, collisions, clearance to trunks. Also the ground-truth record for the evaluation.
+
+``Perception.frame(...)`` returns the messages to publish; it only reads the physics.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from common.config import MissionConfig
+from common.frames import yaw_of
+from common.messages import LidarScan, PersonSighting
+from world.forest import Forest
+from world.physics import PERSON_SIZE, BodyState, Physics
+from world.sensors import in_detector_view, lidar_angles, lidar_ranges, lidar_rays, sighting_offset
+
+HARD_LANDING_MPS = 1.0  # ground contact faster than this counts as a collision
+HARD_TILT_RAD = math.radians(60.0)  # or touching the ground this tilted
+
+
+@dataclass
+class DroneRecord:
+    """Per-drone results for the run's evaluation."""
+
+    collisions: list[dict] = field(default_factory=list)
+    min_clearance_m: float = math.inf  # from the drone's centre to the nearest trunk surface
+    scans: int = 0
+    sightings: int = 0
+
+
+class Perception:
+    """Sensors and judges for the drones of ``physics`` in ``forest``."""
+
+    def __init__(self, cfg: MissionConfig, physics: Physics, forest: Forest,
+                 drone_ids: list[str], rng: np.random.Generator) -> None:
+        self.cfg = cfg
+        self.physics = physics
+        self.forest = forest
+        self.ids = drone_ids
+        self.rng = rng
+        sensors = cfg.sensors
+        frame_hz = cfg.sim.frame_hz
+        self.scan_every = max(1, round(frame_hz / sensors.lidar_hz))
+        self.detect_every = max(1, round(frame_hz / sensors.detector_hz))
+        self.angle_min, self.angle_step = lidar_angles(sensors)
+        self._trees = cKDTree(forest.trees[:, :2]) if len(forest.trees) else None
+        self.person_points = np.column_stack(
+            [forest.persons, np.full(len(forest.persons), PERSON_SIZE[2])]) \
+            if len(forest.persons) else np.zeros((0, 3))
+        self.records = {d: DroneRecord() for d in drone_ids}
+        self.trunks_hit: set[int] = set()
+        self._touching: list[set[int]] = [set() for _ in drone_ids]
+
+    def _scan(self, i: int, frame: int, t: float, s: BodyState) -> LidarScan:
+        pos = np.asarray(s.position)
+        starts, ends = lidar_rays(pos, yaw_of(s.orientation), self.cfg.sensors)
+        fractions, _ = self.physics.cast_rays(starts, ends)
+        hit = fractions < 1.0
+        if hit.any() and self._trees is not None:
+            points = starts[hit] + (ends[hit] - starts[hit]) * fractions[hit, None]
+            _, nearest = self._trees.query(points[:, :2])
+            self.trunks_hit.update(int(k) for k in np.atleast_1d(nearest))
+        ranges = lidar_ranges(fractions, self.cfg.sensors, self.rng)
+        self.records[self.ids[i]].scans += 1
+        return LidarScan("world", self.ids[i], frame, t, self.angle_min, self.angle_step,
+                         self.cfg.sensors.lidar_range_m, ranges.tobytes())
+
+    def _sightings(self, i: int, frame: int, t: float, s: BodyState) -> list[PersonSighting]:
+        pos = np.asarray(s.position)
+        seen = np.flatnonzero(in_detector_view(pos, self.person_points, self.cfg.sensors))
+        if not len(seen):
+            return []
+        targets = self.person_points[seen]
+        _, bodies = self.physics.cast_rays(np.repeat(pos[None, :], len(seen), 0), targets)
+        out = []
+        yaw = yaw_of(s.orientation)
+        for k, body in zip(seen, bodies):
+            if body == self.physics.person_bodies[k]:  # line of sight: the person comes first
+                offset = sighting_offset(pos, yaw, self.person_points[k], self.cfg.sensors,
+                                         self.rng)
+                out.append(PersonSighting("world", self.ids[i], frame, t, offset))
+        self.records[self.ids[i]].sightings += len(out)
+        return out
+
+    def observe(self, frame: int, t: float,
+                states: list[BodyState]) -> list[LidarScan | PersonSighting]:
+        """The sensor messages of this frame (scans staggered across drones)."""
+        out: list[LidarScan | PersonSighting] = []
+        for i, s in enumerate(states):
+            if (frame + i) % self.scan_every == 0:
+                out.append(self._scan(i, frame, t, s))
+            if (frame + i) % self.detect_every == 0 and len(self.person_points):
+                out += self._sightings(i, frame, t, s)
+        return out
+
+    def judge(self, t: float, states: list[BodyState]) -> list[tuple[str, str]]:
+        """New collisions after this frame's physics, as (drone id, what it hit); updates each
+        drone's clearance."""
+        found = []
+        for i, s in enumerate(states):
+            if self._trees is not None and s.position[2] < self.forest.tree_height_m:
+                d, k = self._trees.query(s.position[:2], k=min(4, len(self.forest.trees)))
+                gap = np.atleast_1d(d) - self.forest.trees[np.atleast_1d(k), 2]
+                rec = self.records[self.ids[i]]
+                rec.min_clearance_m = min(rec.min_clearance_m, float(gap.min()))
+            now = self.physics.touching(i)
+            for body in now - self._touching[i]:
+                what = self._classify(body, s)
+                if what:
+                    self.records[self.ids[i]].collisions.append(
+                        {"sim_time_s": round(t, 3), "with": what,
+                         "position": [round(v, 3) for v in s.position]})
+                    found.append((self.ids[i], what))
+            self._touching[i] = now
+        return found
+
+    def _classify(self, body: int, s: BodyState) -> str | None:
+        if body in self.physics.tree_bodies:
+            return "tree"
+        if body in self.physics.drones:
+            return f"drone {self.ids[self.physics.drones.index(body)]}"
+        if body in self.physics.person_bodies:
+            return "person"
+        if body == self.physics.ground:
+            speed = math.sqrt(sum(v * v for v in s.velocity))
+            x, y = s.orientation[0], s.orientation[1]
+            tilt = math.acos(max(-1.0, min(1.0, 1 - 2 * (x * x + y * y))))
+            if speed > HARD_LANDING_MPS or tilt > HARD_TILT_RAD:
+                return "ground"
+        return None
+
+    def results(self) -> dict:
+        """Per-drone collisions and clearance, and which trunks any beam hit (for recall)."""
+        return {"drones": {d: {"collisions": r.collisions,
+                               "min_clearance_m": (None if math.isinf(r.min_clearance_m)
+                                                   else round(r.min_clearance_m, 4)),
+                               "scans": r.scans, "sightings": r.sightings}
+                           for d, r in self.records.items()},
+                "trunks_hit": sorted(self.trunks_hit)}
