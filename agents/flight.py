@@ -12,8 +12,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from agents.control import Setpoint
+from agents.navigator import Navigator, NavState
+from agents.occupancy import BlockedGrid
 from agents.trajectory import Leg
-from common.config import ControlConfig, FlightConfig
+from common.config import ControlConfig, FlightConfig, PlanningConfig
 from common.messages import AgentMode, Vec3
 
 TOUCHDOWN_SPEED = 0.25  # m/s: slower than this, low enough, counts as landed
@@ -28,8 +30,13 @@ class GotoFlight:
     flight: FlightConfig
     limits: ControlConfig
     rest_height: float  # body centre above the ground when resting [m]
+    planning: PlanningConfig | None = None  # None: fly the straight line, plan nothing
+    rng: np.random.Generator | None = None
     mode: AgentMode = AgentMode.IDLE
     arrived: bool = False
+    unreachable: str = ""  # why, if the target could not be reached
+    navigator: Navigator | None = None
+    _grid: BlockedGrid | None = None
     _leg: Leg | None = None
     _leg_t0: float = 0.0
     _near_since: float | None = None
@@ -41,7 +48,14 @@ class GotoFlight:
     def _begin(self, leg: Leg, mode: AgentMode, t: float) -> None:
         self._leg, self._leg_t0, self.mode = leg, t, mode
 
-    def update(self, t: float, position: np.ndarray, velocity: np.ndarray) -> Setpoint | None:
+    def update_map(self, grid: BlockedGrid) -> None:
+        """The inflated map changed (the navigator checks its path against it)."""
+        self._grid = grid
+        if self.navigator is not None:
+            self.navigator.update_map(grid)
+
+    def update(self, t: float, position: np.ndarray, velocity: np.ndarray,
+               dt: float = 0.0) -> Setpoint | None:
         f = self.flight
         if self.mode is AgentMode.LANDED:
             return None
@@ -56,6 +70,13 @@ class GotoFlight:
         if self.mode is AgentMode.TAKEOFF and elapsed >= leg.duration:
             cruise = Leg(leg.end, self.target, f.cruise_speed_mps, f.cruise_accel_mps2)
             self._begin(cruise, AgentMode.FLYING, t)
+            if self.planning is not None:
+                self.navigator = Navigator((self.target[0], self.target[1]), self.target[2],
+                                           self.planning, f, self.rng or np.random.default_rng())
+                if self._grid is not None:
+                    self.navigator.update_map(self._grid)
+        elif self.mode is AgentMode.FLYING and self.navigator is not None:
+            return self._navigate(t, position, dt)
         elif self.mode is AgentMode.FLYING and elapsed >= leg.duration:
             self.mode = AgentMode.HOLDING
         elif self.mode is AgentMode.HOLDING:
@@ -67,6 +88,25 @@ class GotoFlight:
                 return None
         assert self._leg is not None
         return self._leg.at(t - self._leg_t0)
+
+    def _navigate(self, t: float, position: np.ndarray, dt: float) -> Setpoint:
+        nav = self.navigator
+        assert nav is not None
+        sp = nav.step(position[:2], dt, lambda: t)
+        if nav.state is NavState.ARRIVED:
+            end = nav.end  # the goal itself, or free ground next to it if it was blocked
+            self.target = (float(end[0]), float(end[1]), self.target[2])
+            self.mode = AgentMode.HOLDING
+            self._leg = Leg(self.target, self.target, 1.0, 1.0)
+            self._leg_t0 = t
+        elif nav.state is NavState.UNREACHABLE:
+            self.unreachable = nav.reason
+            here = (float(position[0]), float(position[1]), float(position[2]))
+            below = (here[0], here[1], self.rest_height - 0.05)
+            descent = min(self.flight.cruise_speed_mps, self.limits.max_descent_mps)
+            self._begin(Leg(here, below, descent, self.flight.cruise_accel_mps2),
+                        AgentMode.LANDING, t)
+        return sp
 
     def _hold(self, t: float, position: np.ndarray) -> None:
         f = self.flight

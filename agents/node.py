@@ -16,6 +16,7 @@ import numpy as np
 
 from agents.control import Kinematics, PidState, control_step
 from agents.flight import GotoFlight
+from agents.occupancy import blocked_from_map
 from agents.replica import MapReplica
 from common.bus import Bus
 from common.config import MissionConfig
@@ -50,17 +51,20 @@ class Outcome(StrEnum):
 class AgentNode:
     """Flies drone ``drone_id`` to ``target`` [m; world], holds, lands."""
 
-    def __init__(self, cfg: MissionConfig, bus: Bus, drone_id: str, target: Vec3) -> None:
+    def __init__(self, cfg: MissionConfig, bus: Bus, drone_id: str, target: Vec3,
+                 rng: np.random.Generator | None = None) -> None:
         self.cfg = cfg
         self.bus = bus
         self.drone_id = drone_id
-        self.flight = GotoFlight(target, cfg.flight, cfg.control, cfg.drone.height_m / 2)
+        self.flight = GotoFlight(target, cfg.flight, cfg.control, cfg.drone.height_m / 2,
+                                 cfg.planning, rng)
         self.pid = PidState()
         self.dt = cfg.sim.steps_per_frame / cfg.sim.physics_hz
         self.last_frame = -1
         self.recent: dict[int, DroneState] = {}  # the last few states by frame
         self.map = MapReplica(GridGeometry(cfg.forest.width_m, cfg.forest.height_m,
                                            cfg.map.resolution_m))
+        self._map_dirty = True  # the inflated map must be (re)built from the replica
         self.inbox: queue.SimpleQueue[object] = queue.SimpleQueue()
         keys = bus.keys
         self._cmd = bus.publisher(keys.drone_cmd(drone_id))
@@ -79,8 +83,12 @@ class AgentNode:
         self.last_frame = state.frame
         kin = Kinematics.from_state(state.position, state.orientation, state.velocity,
                                     state.angular_velocity)
+        if self._map_dirty:
+            self._map_dirty = False
+            self.flight.update_map(blocked_from_map(self.map.geometry, self.map.states,
+                                                    self.cfg.planning.inflation_m))
         before = self.flight.mode
-        sp = self.flight.update(state.sim_time, kin.position, kin.velocity)
+        sp = self.flight.update(state.sim_time, kin.position, kin.velocity, self.dt)
         if self.flight.mode is not before:
             log.info("%s: %s at %.2f s, position %s", self.drone_id, self.flight.mode.value,
                      state.sim_time, np.round(kin.position, 3))
@@ -113,11 +121,16 @@ class AgentNode:
         self._obstacles.put(report)
         return report
 
+    def _apply_update(self, update: MapUpdate) -> None:
+        if self.map.apply(update):
+            self._map_dirty = True
+
     def _sync_map(self) -> None:
         if self.map.needs_snapshot:
             snapshot = self.bus.query(self.bus.keys.map_snapshot, MapSnapshot, timeout=1.0)
             if snapshot is not None:
                 self._guard(self.map.load, snapshot)
+                self._map_dirty = True
 
     def _guard(self, apply, msg) -> None:
         try:
@@ -137,7 +150,7 @@ class AgentNode:
             elif isinstance(msg, LidarScan):
                 self.report_scan(msg)
             elif isinstance(msg, MapUpdate):
-                self._guard(self.map.apply, msg)
+                self._guard(self._apply_update, msg)
         for frame in [f for f in self.recent if f < self.last_frame - RECENT_FRAMES]:
             del self.recent[frame]
         self._sync_map()

@@ -157,6 +157,25 @@ class MapConfig:
 
 
 @dataclass(frozen=True)
+class PlanningConfig:
+    """RRT* on the inflated map, and how the path is followed."""
+
+    inflation_m: float = _num(0.25, 0.0, 10.0)  # drone radius (0.15 m with rotors) + margin
+    step_m: float = _num(3.0, 0.05, 100.0)  # steering radius
+    goal_bias: float = _num(0.05, 0.0, 1.0)
+    goal_check_every: int = _num(10, 1, 1_000_000)  # iterations between goal connections
+    max_iterations: int = _num(20_000, 1, 10_000_000)
+    improve_s: float = _num(0.0, 0.0, 600.0)  # keep improving this long after a solution
+    time_budget_s: float = _num(2.0, 0.001, 600.0)  # wall-clock cap of one planning call
+    slice_padding_m: float = _num(3.0, 0.0, 1000.0)  # local map: start-goal box + this
+    shortcut: bool = True  # straighten the path by line of sight afterwards
+    lookahead_m: float = _num(1.0, 0.05, 50.0)
+    waypoint_spacing_m: float = _num(0.25, 0.01, 10.0)
+    goal_shift_m: float = _num(1.5, 0.0, 50.0)  # a blocked goal moves to free ground this near
+    max_attempts: int = _num(5, 1, 1000)  # failed replans before a goal is unreachable
+
+
+@dataclass(frozen=True)
 class MissionConfig:
     """Everything one mission is configured with."""
 
@@ -170,6 +189,7 @@ class MissionConfig:
     forest: ForestConfig = field(default_factory=ForestConfig)
     sensors: SensorConfig = field(default_factory=SensorConfig)
     map: MapConfig = field(default_factory=MapConfig)
+    planning: PlanningConfig = field(default_factory=PlanningConfig)
 
     def __post_init__(self) -> None:
         if not valid_name(self.name):

@@ -1,0 +1,161 @@
+"""Where a drone's centre may go: the map's occupied cells grown by the drone's size.
+
+The paper "convolves the drone's occupancy over the world map"; here a Euclidean distance
+transform gives, per cell, the distance to the nearest occupied cell, and a cell is blocked when
+that is within the inflation plus a margin for the grid's coarseness (below). Unknown cells count
+as free: the forest is unknown, so every path is checked again as the map grows.
+
+Margin: an obstacle lies anywhere inside its occupied cell (up to res * sqrt(2)/2 from the
+centre) and a point in a free cell up to res * sqrt(2)/2 from that cell's centre. Segments are
+checked exactly (every cell they pass through), so blocking everything within
+``inflation + MARGIN_CELLS * res`` of an occupied centre keeps every point of a checked path at
+least ``inflation`` from every obstacle.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.ndimage import distance_transform_edt
+
+from common.grid import Cell, GridGeometry
+
+CELL_HALF_DIAGONAL = math.sqrt(2) / 2
+MARGIN_CELLS = 2 * CELL_HALF_DIAGONAL  # the obstacle in its cell, the point in its cell
+CIRCLE_MARGIN_CELLS = CELL_HALF_DIAGONAL  # exact circles: only the point in its cell
+
+
+@dataclass(frozen=True)
+class BlockedGrid:
+    """Blocked flags of an ``nx`` x ``ny`` grid of cells of ``res`` [m] from the world origin,
+    and ``steps``: per cell, the distance from its centre to the nearest blocked cell's centre
+    in whole cells (floored, 0 if blocked). Only the box ``bounds`` [m; world] may be used;
+    everything outside it counts as blocked (a local map slice is the same grid, smaller box)."""
+
+    res: float
+    nx: int
+    ny: int
+    flags: bytes  # row-major, 1 = blocked
+    steps: bytes  # row-major clearance in whole cells, capped at 255 (0 = blocked)
+    bounds: tuple[float, float, float, float]  # xmin, ymin, xmax, ymax
+
+    def as_array(self) -> np.ndarray:
+        return np.frombuffer(self.flags, np.uint8).reshape(self.ny, self.nx).astype(bool)
+
+    def _inside(self, x: float, y: float) -> bool:
+        x0, y0, x1, y1 = self.bounds
+        return x0 <= x < x1 and y0 <= y < y1
+
+    def blocked(self, x: float, y: float) -> bool:
+        if not self._inside(x, y):
+            return True
+        return self.flags[math.floor(y / self.res) * self.nx + math.floor(x / self.res)] == 1
+
+    def segment_free(self, ax: float, ay: float, bx: float, by: float) -> bool:
+        """True if every cell the segment passes through is free and inside the bounds.
+
+        Exact, so a piece of a free segment is free too. Where there is room it skips ahead by
+        the clearance (sphere tracing: every cell within ``clearance - sqrt(2)`` cells of a
+        point is free); near obstacles it walks the segment cell by cell (Amanatides & Woo).
+        Works in cell units; coordinates inside the bounds are >= 0, so int() is floor."""
+        if not (self._inside(ax, ay) and self._inside(bx, by)):
+            return False  # the box is convex: a segment between inside points stays inside
+        inv = 1.0 / self.res
+        ax, ay, bx, by = ax * inv, ay * inv, bx * inv, by * inv
+        nx, clear = self.nx, self.steps
+        length = math.hypot(bx - ax, by - ay)
+        if length == 0.0:
+            return clear[int(ay) * nx + int(ax)] > 0
+        ux, uy = (bx - ax) / length, (by - ay) / length
+        sx, sy = ux > 0, uy > 0
+        t = 0.0
+        while True:
+            x, y = ax + ux * t, ay + uy * t
+            col, row = int(x), int(y)
+            d = clear[row * nx + col]
+            if d == 0:
+                return False
+            if t >= length:
+                return True
+            if d >= 2:  # floor(clearance) - sqrt(2) > 1/2 cell: skip ahead
+                t += d - 1.4143
+                if t > length:
+                    t = length
+                continue
+            tx = (col + sx - x) / ux if ux else math.inf
+            ty = (row + sy - y) / uy if uy else math.inf
+            t += (tx if tx < ty else ty) + 1e-9
+            if t >= length:
+                return clear[int(by) * nx + int(bx)] > 0
+
+    def window(self, xmin: float, ymin: float, xmax: float, ymax: float) -> BlockedGrid:
+        """The same grid, usable only inside the box (clipped to the current bounds)."""
+        x0, y0, x1, y1 = self.bounds
+        box = (max(x0, xmin), max(y0, ymin), min(x1, xmax), min(y1, ymax))
+        return BlockedGrid(self.res, self.nx, self.ny, self.flags, self.steps, box)
+
+
+def _grid(geometry: GridGeometry, blocked: np.ndarray) -> BlockedGrid:
+    res = geometry.resolution_m
+    if blocked.any():
+        cells = np.floor(distance_transform_edt(~blocked))
+    else:
+        cells = np.full(blocked.shape, 255.0)
+    cells[blocked] = 0
+    return BlockedGrid(res, geometry.nx, geometry.ny, blocked.astype(np.uint8).tobytes(),
+                       np.minimum(cells, 255).astype(np.uint8).tobytes(),
+                       (0.0, 0.0, geometry.nx * res, geometry.ny * res))
+
+
+def blocked_from_map(geometry: GridGeometry, states: np.ndarray,
+                     inflation_m: float) -> BlockedGrid:
+    """Blocked cells of a map of ``Cell`` states (unknown counts as free)."""
+    occupied = np.asarray(states).reshape(geometry.shape) == Cell.OCCUPIED
+    if not occupied.any():
+        return _grid(geometry, occupied)
+    distance = distance_transform_edt(~occupied) * geometry.resolution_m
+    return _grid(geometry, distance <= inflation_m + MARGIN_CELLS * geometry.resolution_m)
+
+
+def blocked_from_circles(geometry: GridGeometry, circles: np.ndarray,
+                         inflation_m: float) -> BlockedGrid:
+    """Blocked cells for exact obstacles: discs given as rows (x, y, radius) [m; world]."""
+    res = geometry.resolution_m
+    blocked = np.zeros(geometry.shape, bool)
+    for x, y, r in np.asarray(circles, float).reshape(-1, 3):
+        reach = r + inflation_m + CIRCLE_MARGIN_CELLS * res
+        c0 = max(0, math.floor((x - reach) / res))
+        c1 = min(geometry.nx, math.floor((x + reach) / res) + 1)
+        r0 = max(0, math.floor((y - reach) / res))
+        r1 = min(geometry.ny, math.floor((y + reach) / res) + 1)
+        if c1 <= c0 or r1 <= r0:
+            continue  # a disc wholly outside the area
+        cx = (np.arange(c0, c1) + 0.5) * res
+        cy = (np.arange(r0, r1) + 0.5) * res
+        blocked[r0:r1, c0:c1] |= np.hypot(cx[None, :] - x, cy[:, None] - y) <= reach
+    return _grid(geometry, blocked)
+
+
+def nearest_free(grid: BlockedGrid, x: float, y: float,
+                 radius: float) -> tuple[float, float] | None:
+    """The centre of the free cell inside the bounds nearest to (x, y), within ``radius`` [m];
+    (x, y) itself if it is free; None if there is none."""
+    if not grid.blocked(x, y):
+        return x, y
+    res = grid.res
+    c0 = max(0, math.floor((max(x - radius, grid.bounds[0])) / res))
+    c1 = min(grid.nx, math.ceil(min(x + radius, grid.bounds[2]) / res))
+    r0 = max(0, math.floor((max(y - radius, grid.bounds[1])) / res))
+    r1 = min(grid.ny, math.ceil(min(y + radius, grid.bounds[3]) / res))
+    if c1 <= c0 or r1 <= r0:
+        return None
+    flags = np.frombuffer(grid.flags, np.uint8).reshape(grid.ny, grid.nx)[r0:r1, c0:c1]
+    rows, cols = np.nonzero(flags == 0)
+    if not len(rows):
+        return None
+    cx, cy = (cols + c0 + 0.5) * res, (rows + r0 + 0.5) * res
+    d = np.hypot(cx - x, cy - y)
+    k = int(np.argmin(d))
+    return (float(cx[k]), float(cy[k])) if d[k] <= radius else None
