@@ -29,6 +29,7 @@ class DroneRecord:
 
     collisions: list[dict] = field(default_factory=list)
     min_clearance_m: float = math.inf  # from the drone's centre to the nearest trunk surface
+    closest: tuple = ()  # (sim time, position) of the closest approach
     scans: int = 0
     sightings: int = 0
 
@@ -107,7 +108,9 @@ class Perception:
                 d, k = self._trees.query(s.position[:2], k=min(4, len(self.forest.trees)))
                 gap = np.atleast_1d(d) - self.forest.trees[np.atleast_1d(k), 2]
                 rec = self.records[self.ids[i]]
-                rec.min_clearance_m = min(rec.min_clearance_m, float(gap.min()))
+                if float(gap.min()) < rec.min_clearance_m:
+                    rec.min_clearance_m = float(gap.min())
+                    rec.closest = (round(t, 2), tuple(round(v, 2) for v in s.position))
             now = self.physics.touching(i)
             for body in now - self._touching[i]:
                 what = self._classify(body, s)

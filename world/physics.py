@@ -17,7 +17,9 @@ from common.config import DroneParams
 from common.drone import SPIN, rotor_positions
 
 URDF = Path(__file__).with_name("assets") / "cf2x.urdf"
-TRUNKS_PER_BODY = 64  # static compound bodies of this many trunks keep the broadphase cheap
+# static compound bodies of nearby trunks keep the broadphase cheap; PyBullet's
+# createCollisionShapeArray silently keeps only the first 16 shapes of an array
+TRUNKS_PER_BODY = 16
 PERSON_SIZE = (0.5, 1.7, 0.25)  # m: a person lying on the ground
 TRUNK_COLOUR = [0.45, 0.3, 0.15, 1.0]
 PERSON_COLOUR = [1.0, 0.4, 0.0, 1.0]

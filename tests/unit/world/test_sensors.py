@@ -45,3 +45,16 @@ def test_the_detector_cone_looks_down_and_is_bounded() -> None:
     drone = np.array([0.0, 0.0, 3.0])
     targets = np.array([[0.0, 0.0, 0.1], [2.8, 0.0, 0.1], [3.2, 0.0, 0.1], [0.0, 0.0, 4.0]])
     assert in_detector_view(drone, targets, CFG.sensors).tolist() == [True, True, False, False]
+
+
+def test_every_trunk_of_a_large_forest_is_in_the_physics() -> None:
+    from world.forest import generate_forest
+
+    forest = generate_forest(CFG.forest, (1.0, 1.0), np.random.default_rng(5))
+    t = forest.trees
+    with Physics(CFG.drone, 240, [(0.0, 0.0, 0.1)]) as physics:
+        physics.add_forest(t, forest.tree_height_m, forest.persons)
+        starts = np.column_stack([t[:, 0] - t[:, 2] - 0.05, t[:, 1], np.full(len(t), 2.0)])
+        ends = np.column_stack([t[:, 0], t[:, 1], np.full(len(t), 2.0)])
+        fractions, bodies = physics.cast_rays(starts, ends)
+    assert np.all(fractions < 1.0) and set(bodies) <= physics.tree_bodies
