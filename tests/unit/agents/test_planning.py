@@ -23,7 +23,7 @@ PROBLEMS = Path(__file__).resolve().parents[4] / "shared" / "benchmarks" / "plan
     "forest_problems.json"
 
 
-def clock_of(ticks: list[float]):  # noqa: ANN201
+def clock_of(ticks: list[float]):
     """A deterministic clock: each call advances 1 ms."""
     def clock() -> float:
         ticks[0] += 1e-3
@@ -31,7 +31,7 @@ def clock_of(ticks: list[float]):  # noqa: ANN201
     return clock
 
 
-def exact_clearance(path, trees) -> float:  # noqa: ANN001
+def exact_clearance(path, trees) -> float:
     """The smallest distance [m] of any path point (sampled every cm) to a trunk's skin."""
     worst = math.inf
     for a, b in zip(path, path[1:]):
