@@ -6,8 +6,6 @@ import argparse
 import sys
 import threading
 
-import numpy as np
-
 from agents.node import AgentNode, Outcome
 from common.bus import Bus, BusConfig, add_bus_arguments, bus_config_from_args
 from common.cli import ConfigError, add_mission_arguments, mission_config_from_args, vec3
@@ -31,8 +29,7 @@ EXIT_CODES = {Outcome.ARRIVED: EXIT_OK, Outcome.TIME_LIMIT: EXIT_TIMEOUT,
 def run(cfg: MissionConfig, bus_cfg: BusConfig, drone_id: str, target: Vec3,
         stop: threading.Event) -> Outcome:
     with Bus(bus_cfg, Keys(cfg.name), f"agent-{drone_id}") as bus:
-        seed = cfg.seed * 1000 + cfg.drone_ids.index(drone_id)  # one stream per drone
-        return AgentNode(cfg, bus, drone_id, target, np.random.default_rng(seed)).run(stop)
+        return AgentNode(cfg, bus, drone_id, target).run(stop)
 
 
 def main(argv: list[str] | None = None) -> int:

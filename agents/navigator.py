@@ -91,6 +91,7 @@ class Navigator:
 
     def _fail(self, why: str) -> None:
         self.attempts += 1
+        log.info("planning to %s failed (attempt %d): %s", self.goal, self.attempts, why)
         if self.attempts >= self.params.max_attempts:
             self.state, self.reason = NavState.UNREACHABLE, why
             log.warning("goal %s unreachable: %s", self.goal, why)
@@ -127,6 +128,8 @@ class Navigator:
             self._fail("no path found within the planning budget")
             return
         self.plans.append(result)
+        log.info("path to %s: %.1f m, %d vertices, %d iterations", self.goal, result.length,
+                 len(result.path), result.iterations)
         self.planning_iterations.append(result.iterations)
         self.attempts = 0
         path = [(float(xy[0]), float(xy[1]))]

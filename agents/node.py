@@ -56,6 +56,8 @@ class AgentNode:
         self.cfg = cfg
         self.bus = bus
         self.drone_id = drone_id
+        if rng is None:  # one reproducible stream per drone
+            rng = np.random.default_rng([cfg.seed, cfg.drone_ids.index(drone_id)])
         self.flight = GotoFlight(target, cfg.flight, cfg.control, cfg.drone.height_m / 2,
                                  cfg.planning, rng)
         self.pid = PidState()

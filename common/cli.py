@@ -33,8 +33,8 @@ def vec3(text: str) -> tuple[float, float, float]:
 def add_mission_arguments(parser: argparse.ArgumentParser) -> None:
     g = parser.add_argument_group("mission")
     g.add_argument("--mission", default=None, help="mission name: the bus key prefix sar/<name>/")
-    g.add_argument("--config", type=Path, default=None, metavar="FILE",
-                   help="mission configuration (TOML)")
+    g.add_argument("--scenario", "--config", dest="config", type=Path, default=None,
+                   metavar="FILE", help="scenario and mission configuration (TOML)")
     g.add_argument("--drones", type=int, default=None, help="number of scout drones")
     g.add_argument("--realtime", nargs="?", type=float, const=1.0, default=None,
                    metavar="FACTOR", help="pace the world to wall clock x FACTOR, not lockstep")

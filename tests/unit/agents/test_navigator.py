@@ -1,0 +1,55 @@
+"""The navigator: plans in slices, replans when the map blocks its path, gives up with a reason."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from agents.navigator import Navigator, NavState
+from agents.occupancy import blocked_from_circles
+from common.config import load_config
+from common.grid import GridGeometry
+
+CFG = load_config()
+GEOMETRY = GridGeometry(20.0, 20.0, 0.1)
+
+
+def fly(nav: Navigator, xy: np.ndarray, frames: int, grid_after: dict | None = None):
+    """Move an ideal point by the navigator's velocity commands; swap maps at given frames."""
+    t = [0.0]
+    for k in range(frames):
+        if grid_after and k in grid_after:
+            nav.update_map(grid_after[k])
+        sp = nav.step(xy, 1 / 48, lambda: t[0])
+        xy = xy + sp.velocity[:2] / 48
+        t[0] += 1 / 48
+        if nav.state in (NavState.ARRIVED, NavState.UNREACHABLE):
+            break
+    return xy, k
+
+
+def test_an_enclosed_goal_is_reported_unreachable_after_bounded_attempts() -> None:
+    angles = np.linspace(0, 2 * np.pi, 24, endpoint=False)
+    ring = np.column_stack([10 + 2.0 * np.cos(angles), 10 + 2.0 * np.sin(angles),
+                            np.full(24, 0.3)])
+    params = dataclasses.replace(CFG.planning, max_iterations=2000, max_attempts=3)
+    nav = Navigator((10.0, 10.0), 2.0, params, CFG.flight, np.random.default_rng(0))
+    nav.update_map(blocked_from_circles(GEOMETRY, ring, 0.25))
+    _, frames = fly(nav, np.array([2.0, 2.0]), 48 * 60)
+    assert nav.state is NavState.UNREACHABLE and nav.attempts == 3
+    assert "no path" in nav.reason
+    assert frames < 48 * 60  # it gave up instead of retrying forever
+
+
+def test_a_trunk_appearing_on_the_path_makes_it_replan_around_it() -> None:
+    empty = blocked_from_circles(GEOMETRY, np.zeros((0, 3)), 0.25)
+    nav = Navigator((18.0, 10.0), 2.0, CFG.planning, CFG.flight, np.random.default_rng(0))
+    nav.update_map(empty)
+    trunk = np.array([[10.0, 10.0, 0.4]])
+    late = blocked_from_circles(GEOMETRY, trunk, 0.25)
+    xy, _ = fly(nav, np.array([2.0, 10.0]), 48 * 60, grid_after={96: late})
+    assert nav.replans == 1 and len(nav.plans) == 2
+    assert nav.state is NavState.ARRIVED and np.linalg.norm(xy - [18.0, 10.0]) < 0.2
+    path = nav.plans[-1].path
+    assert all(late.segment_free(*a, *b) for a, b in zip(path, path[1:]))
