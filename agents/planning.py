@@ -4,9 +4,8 @@
 grid (``agents.occupancy``), start and goal (x, y) [m; world], a numpy Generator, the planning
 configuration and a clock (seconds, for the time budget). It returns a ``Plan`` or None.
 
-The tree lives in flat lists (position, cost, parent, children), with a bucket grid of side
-``step_m`` as spatial index: the nearest node and the near set come from the few buckets around
-a point, so an iteration costs the same whether the tree has 100 or 100,000 nodes.
+The tree lives in flat lists (position, cost, parent, children) and numpy arrays, with a
+KD-tree as spatial index (see ``Tree``); networkx only exports it for figures (``to_graph``).
 """
 
 from __future__ import annotations
@@ -17,7 +16,9 @@ import math
 from collections.abc import Callable, Generator
 from dataclasses import dataclass, field
 
+import networkx as nx
 import numpy as np
+from scipy.spatial import cKDTree
 
 from agents.occupancy import BlockedGrid
 from common.config import PlanningConfig
@@ -26,21 +27,27 @@ Point = tuple[float, float]
 GAMMA_SCALE = 2.0 * math.sqrt(1.5)  # gamma_RRT* > 2 (1 + 1/d)^(1/d) (area / pi)^(1/d), d = 2
 REFINE_ROUNDS = 60  # partial shortcuts of the final path
 SLICE_ITERATIONS = 256  # iterations between pauses (and clock checks)
+KD_START = 4096  # below this many nodes a vectorised scan of all of them is faster
+KD_REBUILD = 1024  # nodes added between rebuilds of the KD-tree
 
 
 @dataclass
 class Tree:
-    """An RRT* tree: node i at (xs[i], ys[i]) with cost-to-come cost[i] [m] from the root."""
+    """An RRT* tree: node i at (xs[i], ys[i]) with cost-to-come cost[i] [m] from the root.
 
-    bucket: float
+    Spatial index: from ``KD_START`` nodes on, a KD-tree over the nodes as they were at its last
+    rebuild (every ``KD_REBUILD`` nodes) plus a vectorised scan of the nodes added since; below
+    that, the scan alone (measured faster there)."""
+
     xs: list[float] = field(default_factory=list)
     ys: list[float] = field(default_factory=list)
     cost: list[float] = field(default_factory=list)
     parent: list[int] = field(default_factory=list)
     children: list[list[int]] = field(default_factory=list)
-    _buckets: dict[tuple[int, int], list[int]] = field(default_factory=dict)
     _ax: np.ndarray = field(default_factory=lambda: np.empty(1024))
     _ay: np.ndarray = field(default_factory=lambda: np.empty(1024))
+    _kd: cKDTree | None = None
+    _kd_n: int = 0
 
     def add(self, x: float, y: float, parent: int, cost: float) -> int:
         i = len(self.xs)
@@ -55,44 +62,34 @@ class Tree:
         self.children.append([])
         if parent >= 0:
             self.children[parent].append(i)
-        key = (math.floor(x / self.bucket), math.floor(y / self.bucket))
-        self._buckets.setdefault(key, []).append(i)
+        if i + 1 >= KD_START and i + 1 - self._kd_n >= KD_REBUILD:
+            self._kd = cKDTree(np.column_stack([self._ax[:i + 1], self._ay[:i + 1]]))
+            self._kd_n = i + 1
         return i
 
-    def near(self, x: float, y: float, radius: float) -> list[int]:
-        """Nodes within ``radius`` (at most one bucket side) of (x, y)."""
-        bx, by = math.floor(x / self.bucket), math.floor(y / self.bucket)
-        r2, xs, ys = radius * radius, self.xs, self.ys
-        out = []
-        for i in range(bx - 1, bx + 2):
-            for j in range(by - 1, by + 2):
-                for n in self._buckets.get((i, j), ()):
-                    if (xs[n] - x) ** 2 + (ys[n] - y) ** 2 <= r2:
-                        out.append(n)
-        return out
+    def _tail(self, x: float, y: float) -> np.ndarray:
+        n, k = len(self.xs), self._kd_n
+        return (self._ax[k:n] - x) ** 2 + (self._ay[k:n] - y) ** 2
 
     def nearest(self, x: float, y: float) -> int:
-        """The node closest to (x, y): the buckets around it when the tree is dense there,
-        else one vectorised scan of every node."""
-        bx, by = math.floor(x / self.bucket), math.floor(y / self.bucket)
+        """The node closest to (x, y)."""
         best, best_d2 = -1, math.inf
-        xs, ys = self.xs, self.ys
-        for i in range(bx - 1, bx + 2):
-            for j in range(by - 1, by + 2):
-                for n in self._buckets.get((i, j), ()):
-                    d2 = (xs[n] - x) ** 2 + (ys[n] - y) ** 2
-                    if d2 < best_d2:
-                        best, best_d2 = n, d2
-        if best_d2 <= self.bucket * self.bucket:  # nothing outside the 3 x 3 buckets is closer
-            return best
-        n = len(xs)
-        return int(np.argmin((self._ax[:n] - x) ** 2 + (self._ay[:n] - y) ** 2))
+        if self._kd is not None:
+            d, i = self._kd.query((x, y))
+            best, best_d2 = int(i), d * d
+        if len(self.xs) > self._kd_n:
+            d2 = self._tail(x, y)
+            j = int(np.argmin(d2))
+            if d2[j] < best_d2:
+                best = self._kd_n + j
+        return best
 
-    def within(self, x: float, y: float, radius: float) -> list[int]:
-        """Nodes within any ``radius`` of (x, y), by one vectorised scan."""
-        n = len(self.xs)
-        d2 = (self._ax[:n] - x) ** 2 + (self._ay[:n] - y) ** 2
-        return np.flatnonzero(d2 <= radius * radius).tolist()
+    def near(self, x: float, y: float, radius: float) -> list[int]:
+        """Nodes within ``radius`` of (x, y)."""
+        out = self._kd.query_ball_point((x, y), radius) if self._kd is not None else []
+        if len(self.xs) > self._kd_n:
+            out += (np.flatnonzero(self._tail(x, y) <= radius * radius) + self._kd_n).tolist()
+        return out
 
     def reparent(self, n: int, new_parent: int, new_cost: float) -> None:
         old = self.parent[n]
@@ -113,10 +110,13 @@ class Tree:
             n = self.parent[n]
         return out[::-1]
 
-    def edges(self) -> list[tuple[Point, Point]]:
-        """Every (parent, child) edge, for figures."""
-        return [((self.xs[p], self.ys[p]), (self.xs[i], self.ys[i]))
-                for i, p in enumerate(self.parent) if p >= 0]
+    def to_graph(self) -> nx.DiGraph:
+        """The tree as a networkx graph (parent -> child, with ``pos`` and ``cost``)."""
+        graph = nx.DiGraph()
+        for i, (x, y, c) in enumerate(zip(self.xs, self.ys, self.cost)):
+            graph.add_node(i, pos=(x, y), cost=c)
+        graph.add_edges_from((p, i) for i, p in enumerate(self.parent) if p >= 0)
+        return graph
 
 
 @dataclass(frozen=True)
@@ -216,7 +216,7 @@ def plan_in_slices(grid: BlockedGrid, start: Point, goal: Point, rng: np.random.
     area = (x1 - x0) * (y1 - y0)
     gamma = GAMMA_SCALE * math.sqrt(area / math.pi)
     step = params.step_m
-    tree = Tree(bucket=step)
+    tree = Tree()
     tree.add(start[0], start[1], -1, 0.0)
     gx, gy = goal
     best_cost, best_parent, first_iteration = math.inf, -1, -1
@@ -293,9 +293,7 @@ def _connect_goal(tree: Tree, grid: BlockedGrid, gx: float, gy: float,
                   step: float) -> tuple[float, int]:
     """The cheapest (cost via node, node) that sees the goal, among nodes near it; else
     (inf, -1). Nodes up to three steps away are tried, cheapest total first."""
-    candidates = tree.near(gx, gy, step)
-    if not candidates:
-        candidates = tree.within(gx, gy, 3 * step)
+    candidates = tree.near(gx, gy, step) or tree.near(gx, gy, 3 * step)
     ranked = sorted((tree.cost[m] + math.hypot(tree.xs[m] - gx, tree.ys[m] - gy), m)
                     for m in candidates)
     for c, m in ranked:
