@@ -8,7 +8,13 @@ import threading
 
 from agents.node import AgentNode, Outcome
 from common.bus import Bus, BusConfig, add_bus_arguments, bus_config_from_args
-from common.cli import ConfigError, add_mission_arguments, mission_config_from_args, vec3
+from common.cli import (
+    ConfigError,
+    add_mission_arguments,
+    check_target,
+    mission_config_from_args,
+    vec3,
+)
 from common.config import MissionConfig
 from common.keys import Keys, valid_name
 from common.messages import Vec3
@@ -17,12 +23,14 @@ from common.process import (
     EXIT_OK,
     EXIT_PEER_LOST,
     EXIT_TIMEOUT,
+    EXIT_UNREACHABLE,
     EXIT_USAGE,
     setup_logging,
     stop_on_signals,
 )
 
-EXIT_CODES = {Outcome.ARRIVED: EXIT_OK, Outcome.TIME_LIMIT: EXIT_TIMEOUT,
+EXIT_CODES = {Outcome.ARRIVED: EXIT_OK, Outcome.UNREACHABLE: EXIT_UNREACHABLE,
+              Outcome.TIME_LIMIT: EXIT_TIMEOUT,
               Outcome.WORLD_LOST: EXIT_PEER_LOST, Outcome.STOPPED: EXIT_INTERRUPTED}
 
 
@@ -44,6 +52,7 @@ def main(argv: list[str] | None = None) -> int:
         cfg = mission_config_from_args(args)
         if not valid_name(args.id) or args.id not in cfg.drone_ids:
             raise ConfigError(f"--id: {args.id!r} is not one of {', '.join(cfg.drone_ids)}")
+        check_target(cfg, args.goto)
     except ConfigError as exc:
         print(f"agent: error: {exc}", file=sys.stderr)
         return EXIT_USAGE

@@ -43,6 +43,7 @@ MIN_REPORT_ALTITUDE_M = 0.3  # below this the levelled lidar would sweep the gro
 
 class Outcome(StrEnum):
     ARRIVED = "arrived"
+    UNREACHABLE = "unreachable"
     TIME_LIMIT = "time_limit"
     WORLD_LOST = "world_lost"
     STOPPED = "stopped"
@@ -106,7 +107,7 @@ class AgentNode:
         if state.frame % STATUS_EVERY == 0 or self.flight.done:
             self._status.put(AgentStatus(self.drone_id, state.frame, state.sim_time,
                                          self.flight.mode.value, self.flight.target,
-                                         self.flight.arrived))
+                                         self.flight.arrived, self.flight.unreachable))
 
     def report_scan(self, scan: LidarScan) -> ObstacleReport | None:
         """Turn a scan into an obstacle report in the world frame, using the drone's state of
@@ -182,6 +183,10 @@ class AgentNode:
             self.step(state)
             if self.flight.done and self.flight.arrived:
                 return Outcome.ARRIVED
+            if self.flight.done and self.flight.unreachable:
+                log.error("%s: target %s unreachable: %s", self.drone_id, self.flight.target,
+                          self.flight.unreachable)
+                return Outcome.UNREACHABLE
             if state.sim_time > limit:
                 log.error("%s: not done after %.1f s of sim time (mode %s)", self.drone_id,
                           limit, self.flight.mode.value)

@@ -30,6 +30,18 @@ def vec3(text: str) -> tuple[float, float, float]:
     return x, y, z
 
 
+def check_target(cfg: MissionConfig, target: tuple[float, float, float],
+                 drones: int = 1, spacing: float = 0.0) -> None:
+    """Refuse a ``--goto`` target outside the area or the sky (``ConfigError``)."""
+    x, y, z = target
+    xs = [x + spacing * i for i in range(drones)]
+    if min(xs) < 0 or max(xs) > cfg.forest.width_m or not 0 <= y <= cfg.forest.height_m:
+        raise ConfigError(f"--goto: ({x}, {y}) is outside the {cfg.forest.width_m:g} x "
+                          f"{cfg.forest.height_m:g} m area (drone i flies to x + {spacing} i)")
+    if not 0.3 <= z <= 100.0:
+        raise ConfigError(f"--goto: altitude {z} m is outside [0.3, 100]")
+
+
 def add_mission_arguments(parser: argparse.ArgumentParser) -> None:
     g = parser.add_argument_group("mission")
     g.add_argument("--mission", default=None, help="mission name: the bus key prefix sar/<name>/")
@@ -55,4 +67,5 @@ def mission_config_from_args(args: argparse.Namespace) -> MissionConfig:
     return load_config(args.config, overrides)
 
 
-__all__ = ["ConfigError", "add_mission_arguments", "mission_config_from_args", "vec3"]
+__all__ = ["ConfigError", "add_mission_arguments", "check_target", "mission_config_from_args",
+           "vec3"]

@@ -120,8 +120,8 @@ class ForestConfig:
 
     def __post_init__(self) -> None:
         if self.radius_min_m > self.radius_max_m:
-            raise ConfigError(f"forest.radius_min_m: {self.radius_min_m} is larger than "
-                              f"forest.radius_max_m {self.radius_max_m}")
+            raise ConfigError(f"radius_min_m: {self.radius_min_m} is larger than "
+                              f"radius_max_m {self.radius_max_m}")
 
 
 @dataclass(frozen=True)

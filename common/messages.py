@@ -100,7 +100,8 @@ class AgentMode(StrEnum):
 
 @dataclass(frozen=True, slots=True)
 class AgentStatus:
-    """An agent's progress: mode, target [m; world] and whether it has arrived there."""
+    """An agent's progress: mode, target [m; world], whether it has arrived there, and why not
+    if it cannot (``detail``, empty otherwise)."""
 
     SCHEMA: ClassVar[int] = 1
     KEY_ID_FIELD: ClassVar[str] = "sender"
@@ -111,6 +112,7 @@ class AgentStatus:
     mode: str
     target: Vec3
     arrived: bool
+    detail: str
 
     def check(self) -> None:
         _check_frame(self.frame)

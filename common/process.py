@@ -12,6 +12,7 @@ EXIT_FAILED = 1
 EXIT_USAGE = 2  # bad argument or configuration value
 EXIT_TIMEOUT = 3  # the mission's sim-time limit passed
 EXIT_PEER_LOST = 4  # a process this one depends on went away
+EXIT_UNREACHABLE = 5  # a goal no path reaches
 EXIT_INTERRUPTED = 130
 
 

@@ -26,7 +26,12 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from common.cli import add_mission_arguments, mission_config_from_args, vec3  # noqa: E402
+from common.cli import (  # noqa: E402
+    add_mission_arguments,
+    check_target,
+    mission_config_from_args,
+    vec3,
+)
 from common.config import ConfigError, MissionConfig  # noqa: E402
 from common.files import write_json  # noqa: E402
 from common.process import (  # noqa: E402
@@ -41,7 +46,8 @@ from coordinator.evaluation import evaluate_run  # noqa: E402
 GRACE_S = 5.0
 TARGET_SPACING_M = 0.5  # drone i flies to --goto + (i * spacing, 0, 0)
 EXIT_MEANING = {EXIT_USAGE: "bad usage or configuration", EXIT_TIMEOUT: "sim-time limit reached",
-                4: "lost the world", 130: "interrupted", -9: "killed", -15: "terminated"}
+                4: "lost the world", 5: "target unreachable", 130: "interrupted", -9: "killed",
+                -15: "terminated"}
 
 
 class Layout(StrEnum):
@@ -233,6 +239,7 @@ def main(argv: list[str] | None = None) -> int:
             mission=args.mission, config=args.config, drones=args.drones, realtime=args.realtime,
             set=[*args.set, *([("flight.time_limit_s", args.time_limit)]
                               if args.time_limit is not None else [])]))
+        check_target(cfg, args.goto, cfg.drones, TARGET_SPACING_M)
     except ConfigError as exc:
         print(f"run_swarm: error: {exc}", file=sys.stderr)
         return EXIT_USAGE

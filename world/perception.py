@@ -142,6 +142,7 @@ class Perception:
         return {"drones": {d: {"collisions": r.collisions,
                                "min_clearance_m": (None if math.isinf(r.min_clearance_m)
                                                    else round(r.min_clearance_m, 4)),
+                               "closest_approach": r.closest,
                                "scans": r.scans, "sightings": r.sightings}
                            for d, r in self.records.items()},
                 "trunks_hit": sorted(self.trunks_hit)}

@@ -82,6 +82,8 @@ def test_a_signal_stops_every_process_it_started(repo_root, tmp_path, mission, s
     (["--set", "sim.cmd_timeout_s=-1"], "sim.cmd_timeout_s"),
     (["--set", "sim.nonsense=1"], "sim.nonsense: unknown field"),
     (["--goto", "1,2"], "expected x,y,z"),
+    (["--goto", "100,5,2"], "--goto: (100.0, 5.0) is outside the 30 x 30 m area"),
+    (["--set", "forest.radius_min_m=0.5"], "forest.radius_min_m: 0.5 is larger than"),
     (["--layout", "mesh"], "invalid choice"),
 ])
 def test_bad_options_exit_2_naming_the_field(repo_root, tmp_path, args, message) -> None:

@@ -42,7 +42,7 @@ MESSAGES = {
                             rpm=st.tuples(*[st.floats(0, 1e5)] * 4)),
     AgentStatus: st.builds(AgentStatus, sender=ids, frame=frames, sim_time=times,
                            mode=st.sampled_from([m.value for m in AgentMode]), target=vec3,
-                           arrived=st.booleans()),
+                           arrived=st.booleans(), detail=st.text(max_size=50)),
     WorldEvent: st.builds(WorldEvent, sender=st.just("world"), frame=frames, sim_time=times,
                           kind=st.sampled_from([k.value for k in EventKind]), drone_id=ids,
                           detail=st.text(max_size=200)),
