@@ -12,7 +12,7 @@ from common.cli import (
     ConfigError,
     add_mission_arguments,
     check_target,
-    mission_config_from_args,
+    start_process,
     vec3,
 )
 from common.config import MissionConfig
@@ -25,8 +25,6 @@ from common.process import (
     EXIT_TIMEOUT,
     EXIT_UNREACHABLE,
     EXIT_USAGE,
-    setup_logging,
-    stop_on_signals,
 )
 
 EXIT_CODES = {Outcome.ARRIVED: EXIT_OK, Outcome.UNREACHABLE: EXIT_UNREACHABLE,
@@ -48,17 +46,16 @@ def main(argv: list[str] | None = None) -> int:
     add_mission_arguments(parser)
     add_bus_arguments(parser)
     args = parser.parse_args(argv)
-    try:
-        cfg = mission_config_from_args(args)
+
+    def check(cfg: MissionConfig) -> None:
         if not valid_name(args.id) or args.id not in cfg.drone_ids:
             raise ConfigError(f"--id: {args.id!r} is not one of {', '.join(cfg.drone_ids)}")
         check_target(cfg, args.goto)
-    except ConfigError as exc:
-        print(f"agent: error: {exc}", file=sys.stderr)
+
+    started = start_process(f"agent-{args.id}", args, check)
+    if started is None:
         return EXIT_USAGE
-    setup_logging(f"agent-{args.id}")
-    stop = threading.Event()
-    stop_on_signals(stop)
+    cfg, stop = started
     return EXIT_CODES[run(cfg, bus_config_from_args(args), args.id, args.goto, stop)]
 
 

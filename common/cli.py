@@ -3,11 +3,34 @@
 from __future__ import annotations
 
 import argparse
+import sys
+import threading
 import tomllib
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from common.config import ConfigError, MissionConfig, load_config
+from common.process import setup_logging, stop_on_signals
+
+
+def start_process(name: str, args: argparse.Namespace,
+                  check: Callable[[MissionConfig], None] | None = None
+                  ) -> tuple[MissionConfig, threading.Event] | None:
+    """The start of every ``main``: build and validate the configuration (and ``check`` it),
+    set up logging, turn SIGINT/SIGTERM into a stop event. None, after printing
+    ``<name>: error: ...``, when a value is bad (the caller exits with ``EXIT_USAGE``)."""
+    try:
+        cfg = mission_config_from_args(args)
+        if check is not None:
+            check(cfg)
+    except ConfigError as exc:
+        print(f"{name}: error: {exc}", file=sys.stderr)
+        return None
+    setup_logging(name)
+    stop = threading.Event()
+    stop_on_signals(stop)
+    return cfg, stop
 
 
 def _override(text: str) -> tuple[str, Any]:
@@ -68,4 +91,4 @@ def mission_config_from_args(args: argparse.Namespace) -> MissionConfig:
 
 
 __all__ = ["ConfigError", "add_mission_arguments", "check_target", "mission_config_from_args",
-           "vec3"]
+           "start_process", "vec3"]

@@ -8,10 +8,10 @@ import threading
 from pathlib import Path
 
 from common.bus import Bus, BusConfig, add_bus_arguments, bus_config_from_args
-from common.cli import ConfigError, add_mission_arguments, mission_config_from_args
+from common.cli import add_mission_arguments, start_process
 from common.config import MissionConfig
 from common.keys import Keys
-from common.process import EXIT_OK, EXIT_USAGE, setup_logging, stop_on_signals
+from common.process import EXIT_OK, EXIT_USAGE
 from coordinator.node import CoordinatorNode
 
 
@@ -29,14 +29,10 @@ def main(argv: list[str] | None = None) -> int:
                         help="write the final map and the coordinator's results here")
     add_bus_arguments(parser)
     args = parser.parse_args(argv)
-    try:
-        cfg = mission_config_from_args(args)
-    except ConfigError as exc:
-        print(f"coordinator: error: {exc}", file=sys.stderr)
+    started = start_process("coordinator", args)
+    if started is None:
         return EXIT_USAGE
-    setup_logging("coordinator")
-    stop = threading.Event()
-    stop_on_signals(stop)
+    cfg, stop = started
     return run(cfg, bus_config_from_args(args), stop, args.run_dir)
 
 

@@ -10,10 +10,10 @@ from pathlib import Path
 import numpy as np
 
 from common.bus import Bus, BusConfig, add_bus_arguments, bus_config_from_args
-from common.cli import ConfigError, add_mission_arguments, mission_config_from_args
+from common.cli import ConfigError, add_mission_arguments, start_process
 from common.config import MissionConfig
 from common.keys import Keys
-from common.process import EXIT_OK, EXIT_USAGE, setup_logging, stop_on_signals
+from common.process import EXIT_OK, EXIT_USAGE
 from world.forest import generate_forest
 from world.layout import BASE_XY, launch_positions
 from world.node import WorldNode
@@ -44,14 +44,10 @@ def main(argv: list[str] | None = None) -> int:
                         help="write the ground truth and the world's results here")
     add_bus_arguments(parser)
     args = parser.parse_args(argv)
-    try:
-        cfg = mission_config_from_args(args)
-    except ConfigError as exc:
-        print(f"world: error: {exc}", file=sys.stderr)
+    started = start_process("world", args)
+    if started is None:
         return EXIT_USAGE
-    setup_logging("world")
-    stop = threading.Event()
-    stop_on_signals(stop)
+    cfg, stop = started
     try:
         return run(cfg, bus_config_from_args(args), stop, gui=args.gui, run_dir=args.run_dir)
     except ConfigError as exc:  # e.g. a forest too dense to generate
