@@ -169,7 +169,7 @@ class PlanningConfig:
     time_budget_s: float = _num(2.0, 0.001, 600.0)  # wall-clock cap of one planning call
     slice_padding_m: float = _num(3.0, 0.0, 1000.0)  # local map: start-goal box + this
     shortcut: bool = True  # straighten the path by line of sight afterwards
-    lookahead_m: float = _num(1.0, 0.05, 50.0)
+    lookahead_m: float = _num(0.6, 0.05, 50.0)
     waypoint_spacing_m: float = _num(0.25, 0.01, 10.0)
     goal_shift_m: float = _num(1.5, 0.0, 50.0)  # a blocked goal moves to free ground this near
     max_attempts: int = _num(5, 1, 1000)  # failed replans before a goal is unreachable
