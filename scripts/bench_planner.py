@@ -172,7 +172,7 @@ def area_figure(path: Path, seeds: int) -> list[tuple[float, float]]:
 
     density = 200 / 900.0
     points = []
-    for side in (10, 20, 30, 45, 60, 80, 100):
+    for side in (10, 20, 30, 45, 60, 80, 100):  # m
         cfg = ForestConfig(width_m=side, height_m=side, trees=round(density * side * side),
                            launch_clearance_m=1.5, persons=0)
         times = []
