@@ -23,6 +23,7 @@ from common.config import FlightConfig, PlanningConfig
 
 log = logging.getLogger(__name__)
 START_ESCAPE_M = 1.0  # a drone inside an inflated obstacle first moves to free ground this near
+STOP_AHEAD_M = 2.0  # a blockage nearer than this along the path stops the drone to replan
 
 
 class NavState(StrEnum):
@@ -53,6 +54,7 @@ class Navigator:
     _padding: float = 0.0
     _follower: Follower | None = None
     _hold: np.ndarray | None = None
+    _replan_on_the_move: bool = False
 
     @property
     def end(self) -> tuple[float, float]:
@@ -63,15 +65,25 @@ class Navigator:
         return float(x), float(y)
 
     def update_map(self, grid: BlockedGrid) -> None:
-        """A new inflated map: replan if the rest of the path now runs through an obstacle."""
+        """A new inflated map: replan if the rest of the path now runs through an obstacle.
+        Far ahead (more than ``STOP_AHEAD_M`` along the path), the drone keeps following the
+        old path while the new one is planned; closer, it holds still until it is."""
         self._grid = grid
         f = self._follower
-        if self.state is NavState.FOLLOWING and f is not None:
-            rest = f.path[max(f.target - 1, 0):]
-            if any(not grid.segment_free(*a, *b) for a, b in zip(rest, rest[1:])):
-                log.info("path to %s blocked by new obstacles: replanning", self.goal)
-                self.replans += 1
-                self.state, self._follower, self._job = NavState.PLANNING, None, None
+        if self.state is not NavState.FOLLOWING or f is None or self._job is not None:
+            return
+        rest = f.path[max(f.target - 1, 0):]
+        blocked = [k for k, (a, b) in enumerate(zip(rest, rest[1:]))
+                   if not grid.segment_free(*a, *b)]
+        if not blocked:
+            return
+        self.replans += 1
+        ahead = float(np.linalg.norm(np.diff(rest[:blocked[0] + 1], axis=0), axis=1).sum())
+        log.info("path to %s blocked %.1f m ahead: replanning", self.goal, ahead)
+        if ahead <= STOP_AHEAD_M:
+            self.state, self._follower, self._job = NavState.PLANNING, None, None
+        else:
+            self._replan_on_the_move = True
 
     def _start_job(self, xy: np.ndarray, clock) -> None:
         grid = self._grid
@@ -104,14 +116,9 @@ class Navigator:
         if self._hold is None:
             self._hold = np.array([xy[0], xy[1], self.altitude])
         if self.state is NavState.PLANNING and self._grid is not None:
-            if self._job is None:
-                self._start_job(xy, clock)
-            if self._job is not None:
-                try:
-                    next(self._job)
-                except StopIteration as done:
-                    self._job = None
-                    self._accept(done.value, xy)
+            self._advance_job(xy, clock)
+        if self.state is NavState.FOLLOWING and self._replan_on_the_move:
+            self._advance_job(xy, clock)
         if self.state is NavState.FOLLOWING and self._follower is not None:
             f = self.flight
             sp, self._follower = follow_step(self._follower, xy, self.altitude,
@@ -123,8 +130,23 @@ class Navigator:
             return sp
         return Setpoint(self._hold.copy())
 
+    def _advance_job(self, xy: np.ndarray, clock) -> None:
+        """Start a planning job if there is none, and run one slice of it."""
+        if self._job is None:
+            self._start_job(xy, clock)
+        if self._job is None:
+            return
+        try:
+            next(self._job)
+        except StopIteration as done:
+            self._job = None
+            self._replan_on_the_move = False
+            self._accept(done.value, xy)
+
     def _accept(self, result: Plan | None, xy: np.ndarray) -> None:
         if result is None:
+            if self.state is NavState.FOLLOWING:  # planned on the move: stop and try again
+                self.state, self._follower = NavState.PLANNING, None
             self._fail("no path found within the planning budget")
             return
         self.plans.append(result)
@@ -132,9 +154,12 @@ class Navigator:
                  len(result.path), result.iterations)
         self.planning_iterations.append(result.iterations)
         self.attempts = 0
-        path = [(float(xy[0]), float(xy[1]))]
-        if math.dist(path[0], self._job_start) > 1e-9:
+        here = (float(xy[0]), float(xy[1]))
+        path = [here]
+        rest = result.path[1:]
+        # planned on the move, the drone has gone on: join the new path directly if it can
+        if rest and self._grid is not None and not self._grid.segment_free(*here, *rest[0]):
             path.append(self._job_start)
-        path += result.path[1:] if math.dist(result.path[0], path[-1]) < 1e-9 else result.path
+        path += rest
         self._follower = Follower(densify(path, self.params.waypoint_spacing_m))
         self.state = NavState.FOLLOWING
