@@ -26,7 +26,8 @@ class MapReplica:
 
     def apply(self, update: MapUpdate) -> bool:
         """Apply ``update`` (and any waiting behind it) if it is the next in sequence; keep it
-        for later if it is ahead. Return True when the map changed."""
+        for later if it is ahead. Return True when a cell became or stopped being occupied
+        (what the inflated map depends on)."""
         if update.seq <= self.seq:
             return False
         self._pending[update.seq] = update
@@ -37,9 +38,11 @@ class MapReplica:
             if len(cells) and int(cells.max()) >= self.geometry.size:
                 raise ValueError(f"map update {nxt.seq} names cell {int(cells.max())} outside "
                                  f"the {self.geometry.size} cells of this map")
-            self.states[cells] = nxt.state_array
+            new = nxt.state_array
+            old = self.states[cells]
+            changed |= bool(np.any((old == Cell.OCCUPIED) != (new == Cell.OCCUPIED)))
+            self.states[cells] = new
             self.seq = nxt.seq
-            changed = True
         return changed
 
     def load(self, snapshot: MapSnapshot) -> None:

@@ -136,8 +136,10 @@ class Physics:
         bodies = np.full(len(starts), -1, dtype=np.int64)
         step = p.MAX_RAY_INTERSECTION_BATCH_SIZE
         for lo in range(0, len(starts), step):
+            # numThreads=0: Bullet's own worker threads (rays against cylinders cost ~14 us
+            # each on one thread, about half that on two cores)
             hits = p.rayTestBatch(starts[lo:lo + step].tolist(), ends[lo:lo + step].tolist(),
-                                  physicsClientId=self.client)
+                                  numThreads=0, physicsClientId=self.client)
             for i, hit in enumerate(hits):
                 if hit[0] >= 0:
                     bodies[lo + i], fractions[lo + i] = hit[0], hit[2]
