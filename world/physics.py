@@ -107,7 +107,10 @@ class Physics:
             n = len(chunk)
             frames = [[float(x), float(y), tree_height / 2] for x, y, _ in chunk]
             radii = [float(r) for r in chunk[:, 2]]
-            shape = p.createCollisionShapeArray([p.GEOM_CYLINDER] * n, radii=radii,
+            # capsules: the same circle in every horizontal cut between the ground and the
+            # crown (the round caps lie under the ground and above the trees), and PyBullet
+            # casts rays against them four to five times faster than against cylinders
+            shape = p.createCollisionShapeArray([p.GEOM_CAPSULE] * n, radii=radii,
                                                 lengths=[tree_height] * n,
                                                 collisionFramePositions=frames,
                                                 physicsClientId=c)
@@ -136,8 +139,7 @@ class Physics:
         bodies = np.full(len(starts), -1, dtype=np.int64)
         step = p.MAX_RAY_INTERSECTION_BATCH_SIZE
         for lo in range(0, len(starts), step):
-            # numThreads=0: Bullet's own worker threads (rays against cylinders cost ~14 us
-            # each on one thread, about half that on two cores)
+            # numThreads=0: Bullet's own worker threads
             hits = p.rayTestBatch(starts[lo:lo + step].tolist(), ends[lo:lo + step].tolist(),
                                   numThreads=0, physicsClientId=self.client)
             for i, hit in enumerate(hits):
