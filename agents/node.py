@@ -39,6 +39,7 @@ log = logging.getLogger(__name__)
 STATUS_EVERY = 24  # frames between status messages (2 Hz at 48 Hz)
 RECENT_FRAMES = 48  # states kept to transform scans that arrive late
 MIN_REPORT_ALTITUDE_M = 0.3  # below this the levelled lidar would sweep the ground clutter
+INFLATE_EVERY_S = 0.5  # sim s between rebuilds of the inflated map (a distance transform)
 
 
 class Outcome(StrEnum):
@@ -68,6 +69,7 @@ class AgentNode:
         self.map = MapReplica(GridGeometry(cfg.forest.width_m, cfg.forest.height_m,
                                            cfg.map.resolution_m))
         self._map_dirty = True  # the inflated map must be (re)built from the replica
+        self._next_inflate = 0.0  # sim time [s] of the next rebuild at the earliest
         self.inbox: queue.SimpleQueue[object] = queue.SimpleQueue()
         keys = bus.keys
         self._cmd = bus.publisher(keys.drone_cmd(drone_id))
@@ -86,8 +88,9 @@ class AgentNode:
         self.last_frame = state.frame
         kin = Kinematics.from_state(state.position, state.orientation, state.velocity,
                                     state.angular_velocity)
-        if self._map_dirty:
+        if self._map_dirty and state.sim_time >= self._next_inflate:
             self._map_dirty = False
+            self._next_inflate = state.sim_time + INFLATE_EVERY_S
             self.flight.update_map(blocked_from_map(self.map.geometry, self.map.states,
                                                     self.cfg.planning.inflation_m))
         before = self.flight.mode
