@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
 import math
 
 import msgpack
@@ -58,8 +57,11 @@ def test_every_message_round_trips(msg: object) -> None:
 @pytest.mark.parametrize("cls", list(MESSAGES))
 @given(data=st.binary(max_size=300))
 def test_random_bytes_raise_decode_error_only(cls: type, data: bytes) -> None:
-    with contextlib.suppress(DecodeError):
-        decode(cls, data)
+    try:
+        msg = decode(cls, data)
+    except DecodeError:
+        return  # the expected outcome; any other exception fails the test
+    assert isinstance(msg, cls)
 
 
 json_like = st.recursive(
