@@ -21,6 +21,12 @@ from common.messages import AgentMode, Vec3
 TOUCHDOWN_SPEED = 0.25  # m/s: slower than this, low enough, counts as landed
 
 
+def touched_down(height: float, speed: float, rest_height: float, margin: float) -> bool:
+    """True when the body centre is within ``margin`` [m] of its resting height and the drone
+    moves slower than ``TOUCHDOWN_SPEED``."""
+    return height <= rest_height + margin and speed < TOUCHDOWN_SPEED
+
+
 @dataclass
 class GotoFlight:
     """Take off vertically to the target's altitude, fly the straight leg to ``target``, hold it
@@ -81,11 +87,10 @@ class GotoFlight:
             self.mode = AgentMode.HOLDING
         elif self.mode is AgentMode.HOLDING:
             self._hold(t, position)
-        elif self.mode is AgentMode.LANDING:
-            low = position[2] <= self.rest_height + f.landed_height_m
-            if low and math.hypot(*velocity) < TOUCHDOWN_SPEED:
-                self.mode = AgentMode.LANDED
-                return None
+        elif self.mode is AgentMode.LANDING and touched_down(
+                float(position[2]), math.hypot(*velocity), self.rest_height, f.landed_height_m):
+            self.mode = AgentMode.LANDED
+            return None
         assert self._leg is not None
         return self._leg.at(t - self._leg_t0)
 

@@ -47,7 +47,6 @@ class Navigator:
     attempts: int = 0
     replans: int = 0
     plans: list[Plan] = field(default_factory=list)
-    planning_iterations: list[int] = field(default_factory=list)
     _grid: BlockedGrid | None = None
     _job: Generator[None, None, Plan | None] | None = None
     _job_start: tuple[float, float] = (0.0, 0.0)
@@ -152,7 +151,6 @@ class Navigator:
         self.plans.append(result)
         log.info("path to %s: %.1f m, %d vertices, %d iterations", self.goal, result.length,
                  len(result.path), result.iterations)
-        self.planning_iterations.append(result.iterations)
         self.attempts = 0
         here = (float(xy[0]), float(xy[1]))
         path = [here]

@@ -41,9 +41,6 @@ class BlockedGrid:
     steps: bytes  # row-major clearance in whole cells, capped at 255 (0 = blocked)
     bounds: tuple[float, float, float, float]  # xmin, ymin, xmax, ymax
 
-    def as_array(self) -> np.ndarray:
-        return np.frombuffer(self.flags, np.uint8).reshape(self.ny, self.nx).astype(bool)
-
     def _inside(self, x: float, y: float) -> bool:
         x0, y0, x1, y1 = self.bounds
         return x0 <= x < x1 and y0 <= y < y1

@@ -91,10 +91,6 @@ class Publisher:
     def put(self, msg: Any) -> None:
         self._pub.put(encode(msg))
 
-    @property
-    def matched(self) -> bool:
-        return bool(self._pub.matching_status.matching)
-
 
 class Bus:
     """One Zenoh session of one process in one mission."""

@@ -45,12 +45,6 @@ class GridGeometry:
     def shape(self) -> tuple[int, int]:
         return self.ny, self.nx
 
-    def contains(self, xy: np.ndarray) -> np.ndarray:
-        """Mask of the points (rows x, y) inside the area."""
-        xy = np.asarray(xy, float).reshape(-1, 2)
-        return ((xy[:, 0] >= 0) & (xy[:, 0] < self.width_m)
-                & (xy[:, 1] >= 0) & (xy[:, 1] < self.height_m))
-
     def index_of(self, xy: np.ndarray) -> np.ndarray:
         """Flat cell index of each point (rows x, y); -1 outside the area."""
         xy = np.asarray(xy, float).reshape(-1, 2)

@@ -27,10 +27,12 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from common.bus import Bus, BusConfig  # noqa: E402
+from common.codec import encode  # noqa: E402
 from common.config import MissionConfig, load_config  # noqa: E402
 from common.frames import beam_ends, heading_to_world  # noqa: E402
 from common.grid import GridGeometry  # noqa: E402
 from common.keys import Keys  # noqa: E402
+from common.messages import ObstacleReport  # noqa: E402
 from coordinator.evaluation import map_quality  # noqa: E402
 from coordinator.mapping import OccupancyGrid, trace_beams  # noqa: E402
 from tests.integration.harness import fly_agents  # noqa: E402
@@ -65,13 +67,14 @@ def steps_per_second(cfg: MissionConfig, seconds: float) -> float:
         return steps / (time.perf_counter() - t0)
 
 
-def scan_and_merge_cost(cfg: MissionConfig, n: int = 300) -> tuple[float, float]:
-    """Median ms of one lidar scan and of merging its report, at random spots of the forest."""
+def scan_and_merge_cost(cfg: MissionConfig, n: int = 300) -> tuple[float, float, float]:
+    """Median ms of one lidar scan and of merging its report, at random spots of the forest,
+    and the mean size [bytes] of such a report on the bus."""
     forest, sensor_rng = forest_of(cfg)
     geometry = GridGeometry(cfg.forest.width_m, cfg.forest.height_m, cfg.map.resolution_m)
     grid = OccupancyGrid(geometry, cfg.map)
     rng = np.random.default_rng(2)
-    scans, merges = [], []
+    scans, merges, sizes = [], [], []
     with Physics(cfg.drone, cfg.sim.physics_hz, launch_positions(cfg)) as physics:
         physics.add_forest(forest.trees, forest.tree_height_m, forest.persons)
         perception = Perception(cfg, physics, forest, list(cfg.drone_ids), sensor_rng)
@@ -92,10 +95,12 @@ def scan_and_merge_cost(cfg: MissionConfig, n: int = 300) -> tuple[float, float]
             t3 = time.perf_counter()
             scans.append(t1 - t0)
             merges.append(t3 - t2)
-    return 1e3 * statistics.median(scans), 1e3 * statistics.median(merges)
+            sizes.append(len(encode(ObstacleReport("d1", 0, 0.0, pos, ends.astype("<f4").tobytes(),
+                                                   hits.astype(np.uint8).tobytes()))))
+    return 1e3 * statistics.median(scans), 1e3 * statistics.median(merges), statistics.mean(sizes)
 
 
-def mission(cfg: MissionConfig) -> dict:
+def mission(cfg: MissionConfig, report_bytes: float) -> dict:
     """Three drones to three far corners; bytes on the bus and map quality."""
     folder = tempfile.mkdtemp(prefix="zb")
     endpoint = f"unixsock-stream/{folder}/hub.sock"
@@ -125,7 +130,6 @@ def mission(cfg: MissionConfig) -> dict:
     sim = flight.world.sim_time
     quality = map_quality(coord.geometry, coord.grid.states(), forest.trees,
                           np.array(sorted(perception.trunks_hit)))
-    report_bytes = 8 * 180 + 180 + 60  # ends (2 float32 per beam), hit flags, header, per scan
     scans = statistics.mean(r.scans for r in perception.records.values())
     return {"sim_s": sim, "wall_s": wall,
             "outcomes": {d: str(o) for d, o in flight.outcomes.items()},
@@ -151,13 +155,13 @@ def main(argv: list[str] | None = None) -> int:
     print(f"physics: {out['steps_per_s_default_3_drones']:.0f} steps/s (30 m, 200 trees, "
           f"3 drones); {out['steps_per_s_100m_2200_trees_10_drones']:.0f} steps/s "
           "(100 m, 2,200 trees, 10 drones)", flush=True)
-    out["scan_ms"], out["merge_ms"] = scan_and_merge_cost(small)
+    out["scan_ms"], out["merge_ms"], out["report_bytes"] = scan_and_merge_cost(small)
     print(f"one lidar scan {out['scan_ms']:.3f} ms, merging its report {out['merge_ms']:.3f} ms",
           flush=True)
     run = mission(load_config(None, {"name": f"benchmap{int(time.time()) % 100000}",
                                      "drones": 3, "sim.max_sim_time_s": 90.0,
                                      "sim.cmd_timeout_s": 5.0, "flight.hold_s": 1.0,
-                                     "flight.time_limit_s": 85.0}))
+                                     "flight.time_limit_s": 85.0}), out["report_bytes"])
     out["mission"] = run
     print(f"mission: {run['sim_s']:.0f} s sim in {run['wall_s']:.0f} s wall, outcomes "
           f"{run['outcomes']}, collisions {run['collisions']}, min clearance "

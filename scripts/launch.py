@@ -226,19 +226,16 @@ def mission_argv(args: argparse.Namespace) -> list[str]:
         out += ["--realtime", str(args.realtime)]
     for key, value in args.set:
         out += ["--set", f"{key}={json.dumps(value)}"]
-    if args.time_limit is not None:
-        out += ["--set", f"flight.time_limit_s={args.time_limit}"]
     return out
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
+    if args.time_limit is not None:  # a field override like any other, for every child too
+        args.set.append(("flight.time_limit_s", args.time_limit))
     forwarded = mission_argv(args)
     try:
-        cfg = mission_config_from_args(argparse.Namespace(
-            mission=args.mission, config=args.config, drones=args.drones, realtime=args.realtime,
-            set=[*args.set, *([("flight.time_limit_s", args.time_limit)]
-                              if args.time_limit is not None else [])]))
+        cfg = mission_config_from_args(args)
         check_target(cfg, args.goto, cfg.drones, TARGET_SPACING_M)
     except ConfigError as exc:
         print(f"run_swarm: error: {exc}", file=sys.stderr)

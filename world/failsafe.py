@@ -10,11 +10,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from agents.control import Kinematics, PidState, Setpoint, control_step
+from agents.flight import touched_down
 from agents.trajectory import Leg
-from common.config import ControlConfig, DroneParams, SimConfig
-
-LANDED_MARGIN = 0.005  # m above resting height that counts as touched down
-LANDED_SPEED = 0.25  # m/s
+from common.config import ControlConfig, DroneParams, FlightConfig, SimConfig
 
 
 @dataclass
@@ -27,16 +25,17 @@ class Failsafe:
     landed: bool = False
 
 
-def on_ground(params: DroneParams, state: Kinematics) -> bool:
-    """True when the drone rests on (or is about to touch) the ground."""
-    return bool(state.position[2] <= params.height_m / 2 + LANDED_MARGIN
-                and np.linalg.norm(state.velocity) < LANDED_SPEED)
+def on_ground(params: DroneParams, flight: FlightConfig, state: Kinematics) -> bool:
+    """True when the drone rests on (or is about to touch) the ground: the agents' rule."""
+    return touched_down(float(state.position[2]), float(np.linalg.norm(state.velocity)),
+                        params.height_m / 2, flight.landed_height_m)
 
 
-def failsafe_step(params: DroneParams, gains: ControlConfig, sim: SimConfig, fs: Failsafe,
-                  state: Kinematics, t: float, dt: float) -> np.ndarray:
+def failsafe_step(params: DroneParams, gains: ControlConfig, sim: SimConfig,
+                  flight: FlightConfig, fs: Failsafe, state: Kinematics, t: float,
+                  dt: float) -> np.ndarray:
     """Rotor speeds [RPM] for this frame; updates ``fs`` (pid memory, landed)."""
-    if fs.landed or on_ground(params, state):
+    if fs.landed or on_ground(params, flight, state):
         fs.landed = True
         return np.zeros(4)
     held = t - fs.since

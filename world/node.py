@@ -192,10 +192,11 @@ class WorldNode:
             kin = Kinematics.from_state(s.position, s.orientation, s.velocity, s.angular_velocity)
             if link.failsafe is None:
                 link.failsafe = Failsafe(kin.position.copy(), self.sim_time)
-                where = "on the ground" if on_ground(cfg.drone, kin) else "holding, then landing"
+                grounded = on_ground(cfg.drone, cfg.flight, kin)
+                where = "on the ground" if grounded else "holding, then landing"
                 self.event(EventKind.FAILSAFE, d, f"no command for {link.missed} frames; {where}")
             was_landed = link.failsafe.landed
-            rpm = failsafe_step(cfg.drone, cfg.control, cfg.sim, link.failsafe, kin,
+            rpm = failsafe_step(cfg.drone, cfg.control, cfg.sim, cfg.flight, link.failsafe, kin,
                                 self.sim_time, self.frame_dt)
             if link.failsafe.landed and not was_landed and self.sim_time > link.failsafe.since:
                 self.event(EventKind.FAILSAFE_LANDED, d, f"at {np.round(kin.position, 2)}")
