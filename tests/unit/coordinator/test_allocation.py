@@ -1,11 +1,24 @@
-"""The paper's multi-drone BFS: what it claims, and what it leaves open (measured)."""
+"""The paper's multi-drone BFS: what it claims, and what it leaves open (measured); and the
+makespan-balanced allocator that replaces it."""
 
 from __future__ import annotations
 
-from hypothesis import given
-from hypothesis import strategies as st
+import time
 
-from coordinator.allocation import bfs_multi_drones
+import networkx as nx
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.optimize import linear_sum_assignment
+
+from coordinator.allocation import (
+    balanced_tours,
+    bfs_multi_drones,
+    makespan,
+    tour_cost,
+    tour_turns,
+)
 
 
 @given(cols=st.integers(1, 15), rows=st.integers(1, 15), drones=st.integers(1, 6))
@@ -27,3 +40,185 @@ def test_consecutive_cells_of_one_drone_are_often_not_neighbours() -> None:
     share = adjacent / len(steps)
     assert share < 0.5  # most hops of a drone jump across the grid (0.10 measured)
     print(f"share of a drone's consecutive cells that are neighbours: {share:.2f}")
+
+
+# --- The makespan-balanced allocator -----------------------------------------------------------
+
+CELL_M = 3.0
+CORNER = (1.0, 1.0)  # [m, world]: where the drones launch, clustered
+GRID = frozenset((c, r) for c in range(10) for r in range(10))
+GRID_GRAPH = nx.grid_2d_graph(10, 10)  # 4-neighbours; nodes (column, row)
+
+
+def clustered(n: int) -> dict[str, tuple[float, float]]:
+    return {f"Drone {i + 1}": CORNER for i in range(n)}
+
+
+def assert_partition(tours, cells) -> None:
+    flown = [c for tour in tours.values() for c in tour]
+    assert len(flown) == len(set(flown)) and set(flown) == set(cells)
+
+
+def is_connected(cells) -> bool:
+    return not cells or nx.is_connected(GRID_GRAPH.subgraph(cells))
+
+
+def assert_contiguous(tours, cells=None) -> None:
+    """Every region in one piece; with ``cells``, in one piece per connected part of them."""
+    parts = nx.connected_components(GRID_GRAPH.subgraph(cells)) if cells else [GRID]
+    for part in parts:
+        assert all(is_connected(set(tour) & part) for tour in tours.values())
+
+
+def neighbour_share(tours) -> float:
+    """Share of a drone's consecutive cells that are 4-neighbours, over all drones."""
+    steps = [(a, b) for tour in tours.values() for a, b in zip(tour, tour[1:])]
+    return sum(abs(a[0] - b[0]) + abs(a[1] - b[1]) == 1 for a, b in steps) / len(steps)
+
+
+def lower_bound(cells, starts, cell_m=CELL_M) -> float:
+    """A makespan no allocation in which every drone flies can beat [m]: the makespan is at least
+    the mean tour cost, and the N tours fly >= (n - N) cell-to-cell legs of >= cell_m each plus
+    N transits to N distinct first cells (cheapest such choice: linear_sum_assignment); turns
+    are left out, so the bound is loose by a few turns per drone."""
+    centres = (np.array(sorted(cells), dtype=float) + 0.5) * cell_m
+    at = np.array(list(starts.values()), dtype=float)
+    transit = np.hypot(*(centres[None] - at[:, None]).transpose(2, 0, 1))
+    rows, cols = linear_sum_assignment(transit)
+    return ((len(cells) - len(starts)) * cell_m + transit[rows, cols].sum()) / len(starts)
+
+
+def leftovers_with_holes(seed: int, share: float = 0.15) -> set:
+    """The 10 x 10 grid minus random holes, cut down to its largest connected part."""
+    rng = np.random.default_rng(seed)
+    open_cells = {c for c in GRID if rng.random() > share}
+    return set(max(nx.connected_components(GRID_GRAPH.subgraph(open_cells)), key=len))
+
+
+def test_tour_cost_counts_legs_and_quarter_turns() -> None:
+    start = (1.5, 1.5)  # the centre of cell (0, 0)
+    assert tour_cost([], start, CELL_M) == 0.0
+    assert tour_cost([(0, 0), (1, 0), (1, 1)], start, CELL_M) == pytest.approx(6.0 + 1.5)
+    assert tour_cost([(0, 0), (1, 0), (1, 1)], start, CELL_M, turn_cost_m=0.0) == 6.0
+    assert tour_turns([(0, 0), (1, 0), (1, 1), (0, 1)], start, CELL_M) == pytest.approx(2.0)
+    assert makespan({"a": [], "b": [(0, 0), (1, 0)]}, {"a": start, "b": start}, CELL_M) == 3.0
+
+
+def test_bad_inputs_are_refused_and_small_inputs_handled() -> None:
+    with pytest.raises(ValueError):
+        balanced_tours(GRID, {}, CELL_M)
+    with pytest.raises(ValueError):
+        balanced_tours(GRID, clustered(2), 0.0)
+    assert balanced_tours([], clustered(2), CELL_M) == {"Drone 1": [], "Drone 2": []}
+    tours = balanced_tours([(0, 0), (9, 0)], clustered(4), CELL_M)  # two cells 27 m apart
+    assert_partition(tours, [(0, 0), (9, 0)])
+    assert sorted(map(len, tours.values())) == [0, 0, 1, 1]
+
+
+@pytest.mark.parametrize("drones", [1, 2, 3, 4, 5])
+def test_rectangle_is_split_into_contiguous_serpentines(drones) -> None:
+    tours = balanced_tours(GRID, clustered(drones), CELL_M)
+    assert list(tours) == list(clustered(drones))
+    assert_partition(tours, GRID)
+    assert_contiguous(tours)
+    assert all(tours.values())
+    assert neighbour_share(tours) > 0.95  # 1.00 measured: no jumps inside a region
+    assert tours == balanced_tours(GRID, clustered(drones), CELL_M)  # deterministic
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("drones", [1, 2, 3, 4, 5])
+def test_grid_with_holes_is_split_into_contiguous_regions(seed, drones) -> None:
+    cells = leftovers_with_holes(seed)
+    tours = balanced_tours(cells, clustered(drones), CELL_M)
+    assert_partition(tours, cells)
+    assert_contiguous(tours)
+
+
+@pytest.mark.parametrize("drones", [1, 2, 3, 5])
+def test_disconnected_leftovers_are_all_given_out(drones) -> None:
+    cells = {(c, r) for c, r in GRID if c < 3 or (c > 6 and r > 4) or (r == 0 and c > 4)}
+    assert not is_connected(cells)
+    starts = {f"Drone {i + 1}": (3.0 * i + 4.0, 15.0) for i in range(drones)}
+    tours = balanced_tours(cells, starts, CELL_M)
+    assert_partition(tours, cells)
+    assert_contiguous(tours, cells)
+
+
+@settings(max_examples=40, deadline=None)
+@given(cols=st.integers(1, 7), rows=st.integers(1, 7), drones=st.integers(1, 5),
+       holes=st.sets(st.tuples(st.integers(0, 6), st.integers(0, 6)), max_size=15),
+       spread=st.booleans())
+def test_any_cells_are_partitioned_and_kept_contiguous(cols, rows, drones, holes, spread) -> None:
+    cells = {(c, r) for c in range(cols) for r in range(rows)} - holes
+    starts = {f"d{i}": ((7.0 * i) % 21 + 1.0, (11.0 * i) % 21 + 1.0) if spread else CORNER
+              for i in range(drones)}
+    tours = balanced_tours(cells, starts, CELL_M)
+    assert_partition(tours, cells)
+    assert_contiguous(tours, cells)
+
+
+@pytest.mark.parametrize("done", [0, 4, 11, 18, 25])
+@pytest.mark.parametrize("leaving", ["Drone 1", "Drone 2", "Drone 3"])
+def test_leftovers_are_re_split_when_a_drone_leaves(done, leaving) -> None:
+    """Each drone of a 3-drone plan has flown ``done`` cells; two carry on from there. What is
+    left falls into 1-3 components; within each, every region stays in one piece, and the
+    makespan stays within 1.5x the bound (1.16-1.42x measured; the bound ignores the hops
+    between components; keeping only each region's largest piece overall scored 1.65-1.71x)."""
+    tours = balanced_tours(GRID, clustered(3), CELL_M)
+    left = {c for tour in tours.values() for c in tour[done:]}
+    here = {d: ((t[done - 1][0] + 0.5) * CELL_M, (t[done - 1][1] + 0.5) * CELL_M) if done
+            else CORNER for d, t in tours.items() if d != leaving}
+    again = balanced_tours(left, here, CELL_M)
+    assert set(again) == set(here)
+    assert_partition(again, left)
+    assert_contiguous(again, left)
+    assert makespan(again, here, CELL_M) <= 1.5 * lower_bound(left, here)
+
+
+def test_clustered_start_is_near_the_bound_and_beats_the_papers_bfs() -> None:
+    """10 x 10 cells of 3 m, 3 drones at (1, 1) m. The bound below is 99.6 m, so 1.25x allows
+    124.5 m: the paper's BFS (503.6 m measured) fails it, and so does cutting the same
+    serpentine into equal cell counts (133.3 m: the last drone pays the whole transit)."""
+    starts = clustered(3)
+    bound = lower_bound(GRID, starts)
+    ours = makespan(balanced_tours(GRID, starts, CELL_M), starts, CELL_M)
+    bfs = makespan(bfs_multi_drones((10, 10), 3), starts, CELL_M)
+    sweep = [(c if r % 2 == 0 else 9 - c, r) for r in range(10) for c in range(10)]
+    equal = makespan({d: sweep[34 * i:34 * (i + 1)] for i, d in enumerate(starts)}, starts,
+                     CELL_M)
+    assert ours <= 1.25 * bound < min(bfs, equal)  # 116.0 m measured: 1.16x
+    print(f"bound {bound:.1f} m, ours {ours:.1f} m, equal counts {equal:.1f} m, BFS {bfs:.1f} m")
+
+
+@pytest.mark.parametrize("drones", [1, 2, 3, 5])
+def test_clustered_start_beats_the_papers_bfs_for_any_swarm_size(drones) -> None:
+    starts = clustered(drones)
+    tours = balanced_tours(GRID, starts, CELL_M)
+    ours = makespan(tours, starts, CELL_M)
+    bfs = makespan(bfs_multi_drones((10, 10), drones), starts, CELL_M)
+    assert ours < 0.5 * bfs  # 0.41x, 0.27x, 0.23x, 0.28x measured
+    assert ours <= 1.35 * lower_bound(GRID, starts)  # 1.09x, 1.16x, 1.17x, 1.32x measured
+    turns = {d: round(tour_turns(t, starts[d], CELL_M), 1) for d, t in tours.items()}
+    print(f"{drones} drones: ours {ours:.1f} m, BFS {bfs:.1f} m, turns {turns}")
+
+
+def test_far_apart_starts_each_take_the_cells_near_them() -> None:
+    """Drones at three corners of the 30 m x 30 m area: 114.7 m measured, 1.17x the bound."""
+    starts = {"sw": (1.0, 1.0), "se": (29.0, 1.0), "ne": (29.0, 29.0)}
+    tours = balanced_tours(GRID, starts, CELL_M)
+    assert_partition(tours, GRID)
+    assert_contiguous(tours)
+    assert all(tours.values())
+    assert makespan(tours, starts, CELL_M) <= 1.25 * lower_bound(GRID, starts)
+    for drone in ("se", "ne"):  # the corner drones start at their corner cells
+        first = tours[drone][0]
+        assert np.hypot(*np.subtract(starts[drone], ((first[0] + 0.5) * 3, (first[1] + 0.5) * 3))) \
+            < CELL_M
+
+
+def test_ten_by_ten_with_five_drones_is_quick() -> None:
+    """Measured, not asserted: about 0.1-0.2 s."""
+    t0 = time.perf_counter()
+    balanced_tours(GRID, clustered(5), CELL_M)
+    print(f"10 x 10, 5 drones: {time.perf_counter() - t0:.3f} s")
