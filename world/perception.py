@@ -1,5 +1,6 @@
 """What the world senses and judges each frame beyond the dynamics: lidar scans, person
-sightings, collisions, clearance to trunks. Also the ground-truth record for the evaluation.
+sightings, collisions, clearance to trunks. Also the ground-truth record for the evaluation:
+the ground each detector saw (``world.coverage``), distances flown and trajectories.
 
 ``Perception.frame(...)`` returns the messages to publish; it only reads the physics.
 """
@@ -8,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -15,12 +17,15 @@ from scipy.spatial import cKDTree
 from common.config import MissionConfig
 from common.frames import yaw_of
 from common.messages import LidarScan, PersonSighting
+from world.coverage import GroundCoverage, write_npz
 from world.forest import Forest
 from world.physics import PERSON_SIZE, BodyState, Physics
 from world.sensors import in_detector_view, lidar_angles, lidar_ranges, lidar_rays, sighting_offset
 
 HARD_LANDING_MPS = 1.0  # ground contact faster than this counts as a collision
 HARD_TILT_RAD = math.radians(60.0)  # or touching the ground this tilted
+TRAJECTORY_HZ = 4.0  # trajectory samples per second of sim time (for figures)
+COVERAGE_RESOLUTION_M = 0.25
 
 
 @dataclass
@@ -32,6 +37,8 @@ class DroneRecord:
     closest: tuple = ()  # (sim time, position) of the closest approach
     scans: int = 0
     sightings: int = 0
+    distance_m: float = 0.0  # horizontal distance flown
+    trajectory: list[tuple[float, float, float, float]] = field(default_factory=list)  # t,x,y,z
 
 
 class Perception:
@@ -56,6 +63,10 @@ class Perception:
         self.records = {d: DroneRecord() for d in drone_ids}
         self.trunks_hit: set[int] = set()
         self._touching: list[set[int]] = [set() for _ in drone_ids]
+        self.coverage = GroundCoverage(forest, sensors, COVERAGE_RESOLUTION_M, drone_ids)
+        self._last: list[tuple[float, float, float, float] | None] = [None] * len(drone_ids)
+        # a sample every round(frame_hz / TRAJECTORY_HZ) frames, robust to rounding of t
+        self._sample_gap = max(1, round(frame_hz / TRAJECTORY_HZ)) / frame_hz - 0.5 / frame_hz
 
     def _scan(self, i: int, frame: int, t: float, s: BodyState) -> LidarScan:
         pos = np.asarray(s.position)
@@ -93,11 +104,25 @@ class Perception:
         """The sensor messages of this frame (scans staggered across drones)."""
         out: list[LidarScan | PersonSighting] = []
         for i, s in enumerate(states):
+            self._track(i, t, s)
             if (frame + i) % self.scan_every == 0:
                 out.append(self._scan(i, frame, t, s))
-            if (frame + i) % self.detect_every == 0 and len(self.person_points):
-                out += self._sightings(i, frame, t, s)
+            if (frame + i) % self.detect_every == 0:
+                self.coverage.update(i, s.position)
+                if len(self.person_points):
+                    out += self._sightings(i, frame, t, s)
         return out
+
+    def _track(self, i: int, t: float, s: BodyState) -> None:
+        """Distance flown and trajectory samples of drone ``i``."""
+        x, y, z = (float(v) for v in s.position)
+        rec = self.records[self.ids[i]]
+        last = self._last[i]
+        if last is not None:
+            rec.distance_m += math.hypot(x - last[1], y - last[2])
+        if not rec.trajectory or t - rec.trajectory[-1][0] >= self._sample_gap:
+            rec.trajectory.append((t, x, y, z))
+        self._last[i] = (t, x, y, z)
 
     def judge(self, t: float, states: list[BodyState]) -> list[tuple[str, str]]:
         """New collisions after this frame's physics, as (drone id, what it hit); updates each
@@ -143,6 +168,27 @@ class Perception:
                                "min_clearance_m": (None if math.isinf(r.min_clearance_m)
                                                    else round(r.min_clearance_m, 4)),
                                "closest_approach": r.closest,
-                               "scans": r.scans, "sightings": r.sightings}
+                               "scans": r.scans, "sightings": r.sightings,
+                               "distance_m": round(r.distance_m, 3)}
                            for d, r in self.records.items()},
-                "trunks_hit": sorted(self.trunks_hit)}
+                "trunks_hit": sorted(self.trunks_hit),
+                "ground_coverage": self.coverage.results()}
+
+    def trajectories(self) -> dict[str, np.ndarray]:
+        """Per drone id the sampled trajectory, rows (sim time [s], x, y, z [m; world]), ending
+        with the last observed state."""
+        out = {}
+        for i, d in enumerate(self.ids):
+            rows = list(self.records[d].trajectory)
+            last = self._last[i]
+            if last is not None and (not rows or rows[-1][0] < last[0]):
+                rows.append(last)
+            out[d] = np.array(rows, float).reshape(-1, 4)
+        return out
+
+    def save_arrays(self, run_dir: Path) -> None:
+        """Write ``coverage.npz`` (``GroundCoverage.save``) and ``trajectories.npz`` (one
+        (n, 4) array per drone id: t, x, y, z) into ``run_dir``, each crash-safely."""
+        run_dir = Path(run_dir)
+        self.coverage.save(run_dir / "coverage.npz")
+        write_npz(run_dir / "trajectories.npz", **self.trajectories())
