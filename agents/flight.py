@@ -77,8 +77,9 @@ class GotoFlight:
             cruise = Leg(leg.end, self.target, f.cruise_speed_mps, f.cruise_accel_mps2)
             self._begin(cruise, AgentMode.FLYING, t)
             if self.planning is not None:
-                self.navigator = Navigator((self.target[0], self.target[1]), self.target[2],
-                                           self.planning, f, self.rng or np.random.default_rng())
+                self.navigator = Navigator([(self.target[0], self.target[1])], self.target[2],
+                                           self.planning, f.cruise_speed_mps, f.cruise_accel_mps2,
+                                           f.arrive_radius_m, self.rng or np.random.default_rng())
                 if self._grid is not None:
                     self.navigator.update_map(self._grid)
         elif self.mode is AgentMode.FLYING and self.navigator is not None:

@@ -1,63 +1,103 @@
-"""Getting a drone to a goal through the forest: plan on the map as it stands, follow the path,
-replan when the map shows the path blocked, give up with a reason after repeated failures.
+"""Getting a drone through a list of goals in the forest: plan on the map as it stands, follow
+the path through the goals without stopping at each, replan when the map shows the path blocked,
+skip a goal with a reason after repeated failures.
 
-Planning runs in slices between control frames (``agents.planning.plan_in_slices``): the drone
-holds where it is until a path is ready, and the result does not depend on the wall clock.
+A leg between goals is the straight line when the inflated map shows it free, else RRT* on a
+slice of the map (``agents.planning.plan_in_slices``), in slices between control frames: the
+drone holds where it is until a first path is ready, and the result does not depend on the wall
+clock. The path is planned ``PLAN_AHEAD_M`` ahead and extended on the move.
 """
 
 from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Generator
+import time
+from collections.abc import Generator, Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
 
 import numpy as np
 
 from agents.control import Setpoint
-from agents.follow import Follower, densify, follow_step
+from agents.follow import Follower, densify_marked, follow_step
 from agents.occupancy import BlockedGrid, nearest_free
-from agents.planning import Plan, plan_in_slices
-from common.config import FlightConfig, PlanningConfig
+from agents.planning import Plan, Point, Tree, plan_in_slices
+from common.config import PlanningConfig
 
 log = logging.getLogger(__name__)
 START_ESCAPE_M = 1.0  # a drone inside an inflated obstacle first moves to free ground this near
-STOP_AHEAD_M = 2.0  # a blockage nearer than this along the path stops the drone to replan
+JOIN_MARGIN_M = 0.5  # beyond the braking distance: where a new path may leave the old one
+PLAN_AHEAD_M = 12.0  # a planning job stops adding legs once the path is this long
+EXTEND_BELOW_M = 6.0  # path left [m] below which the next legs are planned on the move
 
 
 class NavState(StrEnum):
     PLANNING = "planning"
     FOLLOWING = "following"
-    ARRIVED = "arrived"
-    UNREACHABLE = "unreachable"
+    ARRIVED = "arrived"  # every goal passed, at least one of them reached
+    UNREACHABLE = "unreachable"  # every goal given up
+
+
+@dataclass(frozen=True)
+class Mark:
+    """Goal ``goal`` is passed when the drone passes vertex ``row`` of the path; ``reason`` is
+    why it was given up instead (empty when it is reached)."""
+
+    goal: int
+    row: int
+    reason: str = ""
+
+
+@dataclass
+class _Legs:
+    """What a planning job produced: a polyline from its start and the marks on it (rows are
+    vertices of the polyline), and the next goal still to plan."""
+
+    path: list[Point]
+    marks: list[Mark]
+    next_goal: int
 
 
 @dataclass
 class Navigator:
-    """Flies to ``goal`` (x, y) [m; world] at ``altitude`` [m]."""
+    """Flies through ``goals`` (x, y) [m; world] in order at ``altitude`` [m], at ``speed``
+    [m/s] and ``accel`` [m/s^2], arriving within ``arrive_radius`` [m] of the last one."""
 
-    goal: tuple[float, float]
+    goals: Sequence[Point]
     altitude: float
     params: PlanningConfig
-    flight: FlightConfig
+    speed: float
+    accel: float
+    arrive_radius: float
     rng: np.random.Generator
     state: NavState = NavState.PLANNING
-    reason: str = ""
-    attempts: int = 0
+    reason: str = ""  # why the last goal given up was
+    passed: int = 0  # goals behind the drone, reached or given up
+    reached: int = 0
+    skipped: list[tuple[int, str]] = field(default_factory=list)  # (goal index, why)
+    attempts: int = 0  # failed attempts at the last leg that failed
     replans: int = 0
     plans: list[Plan] = field(default_factory=list)
+    planning_ms: list[float] = field(default_factory=list)  # CPU time of each RRT* leg
     _grid: BlockedGrid | None = None
-    _job: Generator[None, None, Plan | None] | None = None
-    _job_start: tuple[float, float] = (0.0, 0.0)
-    _padding: float = 0.0
+    _job: Generator[None, None, _Legs] | None = None
+    _job_join: int | None = None  # the job continues the path from this vertex (else anew)
+    _job_start: Point = (0.0, 0.0)
+    _replan: bool = False  # replan on the move: the path is blocked far ahead
     _follower: Follower | None = None
+    _marks: list[Mark] = field(default_factory=list)  # on the follower's path, not yet passed
+    _planned: int = 0  # goals [passed, _planned) are on the path (or given up)
     _hold: np.ndarray | None = None
-    _replan_on_the_move: bool = False
+
+    @property
+    def goal(self) -> Point:
+        """The last goal."""
+        return self.goals[-1]
 
     @property
     def end(self) -> tuple[float, float]:
-        """Where the current path ends (the goal, possibly moved to free ground)."""
+        """Where the current path ends (the last planned goal, possibly moved to free ground)."""
         if self._follower is None:
             return self.goal
         x, y = self._follower.goal
@@ -65,12 +105,16 @@ class Navigator:
 
     def update_map(self, grid: BlockedGrid) -> None:
         """A new inflated map: replan if the rest of the path now runs through an obstacle.
-        Far ahead (more than ``STOP_AHEAD_M`` along the path), the drone keeps following the
-        old path while the new one is planned; closer, it holds still until it is."""
+        Far enough ahead that the drone could still turn before it (``join_distance`` plus a
+        margin along the path), the drone keeps following the old path while the new one is
+        planned from a point ahead; closer, it holds still until it is."""
         self._grid = grid
         f = self._follower
-        if self.state is not NavState.FOLLOWING or f is None or self._job is not None:
+        if self.state is not NavState.FOLLOWING or f is None:
             return
+        if self._job is not None and self._job_join is not None \
+                and self._job_join < len(f.path) - 1:
+            return  # already replanning on the move
         rest = f.path[max(f.target - 1, 0):]
         blocked = [k for k, (a, b) in enumerate(zip(rest, rest[1:]))
                    if not grid.segment_free(*a, *b)]
@@ -78,86 +122,196 @@ class Navigator:
             return
         self.replans += 1
         ahead = float(np.linalg.norm(np.diff(rest[:blocked[0] + 1], axis=0), axis=1).sum())
-        log.info("path to %s blocked %.1f m ahead: replanning", self.goal, ahead)
-        if ahead <= STOP_AHEAD_M:
-            self.state, self._follower, self._job = NavState.PLANNING, None, None
+        log.info("path to goal %d blocked %.1f m ahead: replanning", self.passed, ahead)
+        self._job = None
+        if ahead <= self.join_distance(f) + JOIN_MARGIN_M:
+            self.state, self._follower, self._marks = NavState.PLANNING, None, []
         else:
-            self._replan_on_the_move = True
-
-    def _start_job(self, xy: np.ndarray, clock) -> None:
-        grid = self._grid
-        assert grid is not None
-        goal = nearest_free(grid, *self.goal, self.params.goal_shift_m)
-        start = nearest_free(grid, float(xy[0]), float(xy[1]), START_ESCAPE_M)
-        if goal is None or start is None:
-            what = "goal" if goal is None else "drone"
-            self._fail(f"the {what} is inside obstacles with no free ground within "
-                       f"{self.params.goal_shift_m if goal is None else START_ESCAPE_M} m")
-            return
-        pad = self.params.slice_padding_m + self._padding
-        box = (min(start[0], goal[0]) - pad, min(start[1], goal[1]) - pad,
-               max(start[0], goal[0]) + pad, max(start[1], goal[1]) + pad)
-        self._job_start = start
-        self._job = plan_in_slices(grid.window(*box), start, goal, self.rng, self.params, clock)
-
-    def _fail(self, why: str) -> None:
-        self.attempts += 1
-        log.info("planning to %s failed (attempt %d): %s", self.goal, self.attempts, why)
-        if self.attempts >= self.params.max_attempts:
-            self.state, self.reason = NavState.UNREACHABLE, why
-            log.warning("goal %s unreachable: %s", self.goal, why)
-        else:
-            self._padding = self._padding * 2 + self.params.slice_padding_m  # a bigger slice
-            self._job = None
+            self._replan = True
 
     def step(self, xy: np.ndarray, dt: float, clock) -> Setpoint:
-        """This frame's setpoint; plans one slice while there is no path (holding still)."""
+        """This frame's setpoint; plans one slice when a path is due (holding still while there
+        is none yet)."""
         if self._hold is None:
             self._hold = np.array([xy[0], xy[1], self.altitude])
-        if self.state is NavState.PLANNING and self._grid is not None:
-            self._advance_job(xy, clock)
-        if self.state is NavState.FOLLOWING and self._replan_on_the_move:
+        if self._grid is not None and self.state in (NavState.PLANNING, NavState.FOLLOWING):
             self._advance_job(xy, clock)
         if self.state is NavState.FOLLOWING and self._follower is not None:
-            f = self.flight
-            sp, self._follower = follow_step(self._follower, xy, self.altitude,
-                                             f.cruise_speed_mps, f.cruise_accel_mps2,
-                                             self.params.lookahead_m, dt)
-            if math.dist(xy, self._follower.goal) <= f.arrive_radius_m:
-                self.state = NavState.ARRIVED
+            sp, self._follower = follow_step(self._follower, xy, self.altitude, self.speed,
+                                             self.accel, self.params.lookahead_m, dt)
+            self._pass_goals(xy)
             self._hold = sp.position.copy()
             return sp
         return Setpoint(self._hold.copy())
 
+    def _pass_goals(self, xy: np.ndarray) -> None:
+        f = self._follower
+        assert f is not None
+        while self._marks:
+            m = self._marks[0]
+            if f.target <= m.row and math.dist(xy, f.path[m.row]) > self.arrive_radius:
+                break
+            self._marks.pop(0)
+            self.passed += 1
+            if m.reason:
+                self.skipped.append((m.goal, m.reason))
+            else:
+                self.reached += 1
+        if self.passed == len(self.goals) and math.dist(xy, f.goal) <= self.arrive_radius:
+            self.state = NavState.ARRIVED
+
     def _advance_job(self, xy: np.ndarray, clock) -> None:
-        """Start a planning job if there is none, and run one slice of it."""
+        """Start the planning job that is due, if any, and run one slice of it."""
         if self._job is None:
-            self._start_job(xy, clock)
+            f = self._follower
+            if self.state is NavState.PLANNING:
+                self._start_job(xy, clock)
+            elif f is not None and (self._replan or (self._planned < len(self.goals)
+                                                     and f.remaining(xy) < EXTEND_BELOW_M)):
+                join = self._join_row(f, xy) if self._replan else len(f.path) - 1
+                self._replan = False
+                self._start_job(xy, clock, join if join > f.near else None)
         if self._job is None:
             return
         try:
             next(self._job)
         except StopIteration as done:
             self._job = None
-            self._replan_on_the_move = False
             self._accept(done.value, xy)
 
-    def _accept(self, result: Plan | None, xy: np.ndarray) -> None:
-        if result is None:
-            if self.state is NavState.FOLLOWING:  # planned on the move: stop and try again
-                self.state, self._follower = NavState.PLANNING, None
-            self._fail("no path found within the planning budget")
+    def join_distance(self, f: Follower) -> float:
+        """How far ahead [m] along the path a new path may branch off: beyond where the
+        drone, braking at half its acceleration (see ``agents.follow``), can slow down for a
+        sharp corner, plus ``JOIN_MARGIN_M``."""
+        return float(np.hypot(*f.velocity)) ** 2 / self.accel + JOIN_MARGIN_M
+
+    def _join_row(self, f: Follower, xy: np.ndarray) -> int:
+        """The vertex ``join_distance`` along the path ahead of the drone (or the path's end)."""
+        seg = np.linalg.norm(np.diff(f.path[f.near:], axis=0), axis=1)
+        along = np.cumsum(seg) + float(np.linalg.norm(f.path[f.near] - xy))
+        k = int(np.searchsorted(along, self.join_distance(f)))
+        return min(f.near + k + 1, len(f.path) - 1)
+
+    def _start_job(self, xy, clock, join: int | None = None) -> None:
+        """Plan anew from the drone (``join`` None: it holds meanwhile), or on the move from
+        vertex ``join`` of the current path, keeping the path up to there."""
+        grid = self._grid
+        assert grid is not None
+        if join is None:
+            start = nearest_free(grid, float(xy[0]), float(xy[1]), START_ESCAPE_M)
+            first = self.passed
+        else:
+            f = self._follower
+            assert f is not None
+            start = (float(f.path[join][0]), float(f.path[join][1]))
+            later = [m.goal for m in self._marks if m.row > join]
+            first = later[0] if later else self._planned
+        if start is None:
+            self._job = None
+            self._give_up(first, f"the drone is inside obstacles with no free ground within "
+                                 f"{START_ESCAPE_M} m")
             return
-        self.plans.append(result)
-        log.info("path to %s: %.1f m, %d vertices, %d iterations", self.goal, result.length,
-                 len(result.path), result.iterations)
-        self.attempts = 0
-        here = (float(xy[0]), float(xy[1]))
-        path = [here]
-        rest = result.path[1:]
-        # planned on the move, the drone has gone on: join the new path directly if it can
-        if rest and self._grid is not None and not self._grid.segment_free(*here, *rest[0]):
-            path.append(self._job_start)
-        path += rest
-        self._follower = Follower(densify(path, self.params.waypoint_spacing_m))
+        self._job_start, self._job_join = start, join
+        self._job = self._plan_legs(grid, start, first, clock)
+
+    def _give_up(self, first: int, why: str) -> None:
+        """No path can start: give up every goal from ``first`` on."""
+        for k in range(first, len(self.goals)):
+            self.skipped.append((k, why))
+        self.passed, self._planned, self.reason = len(self.goals), len(self.goals), why
+        self._marks = []
+        self.state = NavState.ARRIVED if self.reached else NavState.UNREACHABLE
+        log.warning("giving up goals %d..%d: %s", first, len(self.goals) - 1, why)
+
+    def _plan_legs(self, grid: BlockedGrid, start: Point, first: int,
+                   clock) -> Generator[None, None, _Legs]:
+        """Plan legs from ``start`` through goals ``first``... until ``PLAN_AHEAD_M`` of path or
+        the last goal; a goal with no path after ``max_attempts`` attempts is given up."""
+        p = self.params
+        path, marks, cur, length = [start], [], start, 0.0
+        k = first
+        while k < len(self.goals) and length < PLAN_AHEAD_M:
+            goal = nearest_free(grid, *self.goals[k], p.goal_shift_m)
+            leg = None
+            why = (f"the goal is inside obstacles with no free ground within {p.goal_shift_m} m"
+                   if goal is None else "")
+            if goal is not None and grid.segment_free(*cur, *goal):
+                leg = [cur, goal]
+                self.plans.append(Plan(leg, math.dist(cur, goal), 0, 1, 0, Tree()))
+            elif goal is not None:
+                pad = p.slice_padding_m
+                for attempt in range(1, p.max_attempts + 1):
+                    box = (min(cur[0], goal[0]) - pad, min(cur[1], goal[1]) - pad,
+                           max(cur[0], goal[0]) + pad, max(cur[1], goal[1]) + pad)
+                    result = yield from self._timed(plan_in_slices(
+                        grid.window(*box), cur, goal, self.rng, p, clock))
+                    if result is not None:
+                        self.plans.append(result)
+                        log.info("leg to goal %d: %.1f m, %d iterations: %s", k, result.length,
+                                 result.iterations, [(round(x, 2), round(y, 2))
+                                                     for x, y in result.path])
+                        leg = result.path
+                        break
+                    self.attempts = attempt
+                    log.info("planning to goal %d failed (attempt %d)", k, attempt)
+                    pad = pad * 2 + p.slice_padding_m  # a bigger slice
+                if leg is None:
+                    why = f"no path found within the planning budget ({p.max_attempts} attempts)"
+            if leg is None:
+                marks.append(Mark(k, len(path) - 1, why))
+                self.reason = why
+                log.warning("giving up goal %d %s: %s", k, self.goals[k], why)
+            else:
+                length += sum(math.dist(a, b) for a, b in zip(leg, leg[1:]))
+                path += leg[1:]
+                marks.append(Mark(k, len(path) - 1))
+                cur = leg[-1]
+            k += 1
+        return _Legs(path, marks, k)
+
+    def _timed(self, job: Generator[None, None, Plan | None]
+               ) -> Generator[None, None, Plan | None]:
+        """Run ``job``, adding up the CPU time of its slices into ``planning_ms``."""
+        spent = 0.0
+        while True:
+            t0 = time.perf_counter()
+            try:
+                next(job)
+            except StopIteration as done:
+                self.planning_ms.append(1e3 * (spent + time.perf_counter() - t0))
+                return done.value
+            spent += time.perf_counter() - t0
+            yield
+
+    def _accept(self, legs: _Legs, xy: np.ndarray) -> None:
+        f, join = self._follower, self._job_join
+        if join is not None and (f is None or f.near >= join):
+            self._replan = True  # the drone is past the join meanwhile: plan again from here
+            return
+        self.attempts = 0 if legs.marks and not legs.marks[-1].reason else self.attempts
+        self._planned = legs.next_goal
+        if join is not None and f is not None:
+            points, rows = densify_marked(legs.path, self.params.waypoint_spacing_m)
+            self._follower = Follower(np.vstack([f.path[:join + 1], points[1:]]),
+                                      min(f.target, join), f.velocity, near=f.near)
+            self._marks = [m for m in self._marks if m.row <= join] + [
+                Mark(m.goal, rows[m.row] + join, m.reason) for m in legs.marks]
+        else:
+            here = (float(xy[0]), float(xy[1]))
+            path, shift = [here], 1
+            rest = legs.path[1:]
+            # planned on the move, the drone has gone on: join the new path directly if it can
+            if rest and self._grid is not None and not self._grid.segment_free(*here, *rest[0]):
+                path.append(self._job_start)
+                shift = 2
+            path += rest
+            points, rows = densify_marked(path, self.params.waypoint_spacing_m)
+            velocity = f.velocity if f is not None else (0.0, 0.0)
+            self._follower = Follower(points, 0, velocity)
+            self._marks = [Mark(m.goal, rows[max(m.row - 1 + shift, 0)], m.reason)
+                           for m in legs.marks]
         self.state = NavState.FOLLOWING
+        if self._follower is not None:
+            self._pass_goals(xy)
+        if self.passed == len(self.goals) and not self.reached:
+            self.state = NavState.UNREACHABLE

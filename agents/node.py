@@ -1,7 +1,9 @@
 """The drone agent process: answers every state of its drone with a rotor command.
 
-The Zenoh callback only decodes and enqueues; ``step(state)`` runs the flight and the
-controller and publishes; ``run`` drains the inbox, always acting on the newest state.
+Two flights: a fixed ``--goto`` target (``agents.flight.GotoFlight``), or the coordinator's
+tasks (``agents.mission.TaskFlight``). The Zenoh callback only decodes and enqueues;
+``step(state)`` runs the flight and the controller and publishes; ``run`` drains the inbox,
+always acting on the newest state.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import numpy as np
 
 from agents.control import Kinematics, PidState, control_step
 from agents.flight import GotoFlight
+from agents.mission import TaskFlight
 from agents.occupancy import blocked_from_map
 from agents.replica import MapReplica
 from common.bus import Bus
@@ -30,8 +33,11 @@ from common.messages import (
     LidarScan,
     MapSnapshot,
     MapUpdate,
+    MissionPhase,
+    MissionStatus,
     ObstacleReport,
     RotorCommand,
+    Task,
     Vec3,
 )
 
@@ -40,10 +46,12 @@ STATUS_EVERY = 24  # frames between status messages (2 Hz at 48 Hz)
 RECENT_FRAMES = 48  # states kept to transform scans that arrive late
 MIN_REPORT_ALTITUDE_M = 0.3  # below this the levelled lidar would sweep the ground clutter
 INFLATE_EVERY_S = 0.5  # sim s between rebuilds of the inflated map (a distance transform)
+TASK_MARGIN_M = 1.0  # a task's waypoints may lie this far outside the area
 
 
 class Outcome(StrEnum):
     ARRIVED = "arrived"
+    MISSION_OVER = "mission_over"  # the coordinator ended the mission
     UNREACHABLE = "unreachable"
     TIME_LIMIT = "time_limit"
     WORLD_LOST = "world_lost"
@@ -51,17 +59,25 @@ class Outcome(StrEnum):
 
 
 class AgentNode:
-    """Flies drone ``drone_id`` to ``target`` [m; world], holds, lands."""
+    """Flies drone ``drone_id`` to ``target`` [m; world], holds and lands; or, without a
+    target, flies the coordinator's tasks until the mission is over."""
 
-    def __init__(self, cfg: MissionConfig, bus: Bus, drone_id: str, target: Vec3,
+    def __init__(self, cfg: MissionConfig, bus: Bus, drone_id: str, target: Vec3 | None,
                  rng: np.random.Generator | None = None) -> None:
         self.cfg = cfg
         self.bus = bus
         self.drone_id = drone_id
         if rng is None:  # one reproducible stream per drone
             rng = np.random.default_rng([cfg.seed, cfg.drone_ids.index(drone_id)])
-        self.flight = GotoFlight(target, cfg.flight, cfg.control, cfg.drone.height_m / 2,
-                                 cfg.planning, rng)
+        rest = cfg.drone.height_m / 2
+        self.flight: GotoFlight | TaskFlight
+        if target is not None:
+            self.flight = GotoFlight(target, cfg.flight, cfg.control, rest, cfg.planning, rng)
+        else:
+            self.flight = TaskFlight(cfg.flight, cfg.control, cfg.planning, cfg.coverage.speed_mps,
+                                     cfg.coverage.accel_mps2, rest, rng)
+        self.phase = MissionPhase.WAITING
+        self._reported: tuple = ()  # (assignment, progress) of the last status sent
         self.pid = PidState()
         self.dt = cfg.sim.steps_per_frame / cfg.sim.physics_hz
         self.last_frame = -1
@@ -75,9 +91,12 @@ class AgentNode:
         self._cmd = bus.publisher(keys.drone_cmd(drone_id))
         self._status = bus.publisher(keys.drone_status(drone_id))
         self._obstacles = bus.publisher(keys.drone_obstacles(drone_id))
-        for key, cls in ((keys.drone_state(drone_id), DroneState),
-                         (keys.drone_scan(drone_id), LidarScan),
-                         (keys.map_update, MapUpdate)):
+        topics: list[tuple[str, type]] = [(keys.drone_state(drone_id), DroneState),
+                                          (keys.drone_scan(drone_id), LidarScan),
+                                          (keys.map_update, MapUpdate)]
+        if target is None:
+            topics += [(keys.drone_task(drone_id), Task), (keys.mission_status, MissionStatus)]
+        for key, cls in topics:
             bus.subscribe(key, cls, lambda _k, m: self.inbox.put(m))
         self._token = bus.declare_token("agent", drone_id)  # last: we are ready to answer
 
@@ -107,10 +126,43 @@ class AgentNode:
                                          self.dt)
             rpm = tuple(float(w) for w in out)
         self._cmd.put(RotorCommand(self.drone_id, state.frame, rpm))  # type: ignore[arg-type]
-        if state.frame % STATUS_EVERY == 0 or self.flight.done:
-            self._status.put(AgentStatus(self.drone_id, state.frame, state.sim_time,
-                                         self.flight.mode.value, self.flight.target,
-                                         self.flight.arrived, self.flight.unreachable))
+        self._maybe_status(state)
+
+    def _maybe_status(self, state: DroneState) -> None:
+        """Publish the status every ``STATUS_EVERY`` frames, at the end of a goto flight and
+        whenever the task's progress or mode changes."""
+        fl = self.flight
+        if isinstance(fl, GotoFlight):
+            now = (0, 0, fl.mode, fl.done)
+            status = AgentStatus(self.drone_id, state.frame, state.sim_time, fl.mode.value,
+                                 fl.target, fl.arrived, fl.unreachable, 0, 0, ())
+        else:
+            now = (fl.assignment, fl.progress, fl.mode, fl.arrived)
+            status = AgentStatus(self.drone_id, state.frame, state.sim_time, fl.mode.value,
+                                 fl.target, fl.arrived, fl.detail, fl.assignment, fl.progress,
+                                 fl.skipped)
+        if state.frame % STATUS_EVERY == 0 or now != self._reported:
+            self._reported = now
+            self._status.put(status)
+
+    def take_task(self, task: Task) -> None:
+        """Validate the coordinator's task (the codec checked its form) and hand it on."""
+        key = self.bus.keys.drone_task(self.drone_id)
+        if not isinstance(self.flight, TaskFlight):
+            self.bus.reject("task", key, "this agent flies a fixed target")
+            return
+        w, h, m = self.cfg.forest.width_m, self.cfg.forest.height_m, TASK_MARGIN_M
+        points = task.waypoint_array
+        if len(points) and not ((points[:, 0] >= -m).all() and (points[:, 0] <= w + m).all()
+                                and (points[:, 1] >= -m).all() and (points[:, 1] <= h + m).all()):
+            self.bus.reject("task", key, "a waypoint lies outside the area")
+            return
+        if task.altitude > 10 * self.cfg.forest.tree_height_m:
+            self.bus.reject("task", key, f"altitude {task.altitude} m is out of reach")
+            return
+        if not self.flight.assign(task):
+            log.info("%s: stale task %d ignored (now %d)", self.drone_id, task.assignment,
+                     self.flight.assignment)
 
     def report_scan(self, scan: LidarScan) -> ObstacleReport | None:
         """Turn a scan into an obstacle report in the world frame, using the drone's state of
@@ -157,10 +209,27 @@ class AgentNode:
                 self.report_scan(msg)
             elif isinstance(msg, MapUpdate):
                 self._guard(self._apply_update, msg)
+            elif isinstance(msg, Task):
+                self.take_task(msg)
+            elif isinstance(msg, MissionStatus):
+                self.phase = MissionPhase(msg.phase)
         for frame in [f for f in self.recent if f < self.last_frame - RECENT_FRAMES]:
             del self.recent[frame]
         self._sync_map()
         return newest
+
+    def results(self) -> dict:
+        """Planning figures of this agent's flight, for the mission report."""
+        fl = self.flight
+        if isinstance(fl, TaskFlight):
+            ms, totals = fl.planning_ms, fl.planning_totals()
+        else:
+            nav = fl.navigator
+            ms = nav.planning_ms if nav else []
+            totals = {"legs": len(nav.plans) if nav else 0, "replans": nav.replans if nav else 0,
+                      "skipped": len(nav.skipped) if nav else 0}
+        return {"drone_id": self.drone_id, "planning_ms": [round(v, 3) for v in ms], **totals,
+                "bus_dropped": dict(self.bus.dropped)}
 
     def run(self, stop: threading.Event) -> Outcome:
         """Fly until landed after arriving, the sim-time limit, the world's loss, or ``stop``;
@@ -184,6 +253,12 @@ class AgentNode:
                 continue
             heard = time.monotonic()
             self.step(state)
+            if isinstance(self.flight, TaskFlight):
+                if self.phase.final:
+                    log.info("%s: mission %s, mode %s", self.drone_id, self.phase.value,
+                             self.flight.mode.value)
+                    return Outcome.MISSION_OVER
+                continue
             if self.flight.done and self.flight.arrived:
                 return Outcome.ARRIVED
             if self.flight.done and self.flight.unreachable:

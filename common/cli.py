@@ -10,7 +10,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from common.config import ConfigError, MissionConfig, load_config
+from common.config import ALLOCATORS, ConfigError, CoverageConfig, MissionConfig, load_config
 from common.process import setup_logging, stop_on_signals
 
 
@@ -71,6 +71,9 @@ def add_mission_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--scenario", "--config", dest="config", type=Path, default=None,
                    metavar="FILE", help="scenario and mission configuration (TOML)")
     g.add_argument("--drones", type=int, default=None, help="number of scout drones")
+    g.add_argument("--seed", type=int, default=None, help="seed of the forest and every rng")
+    g.add_argument("--allocator", default=None, help="coverage allocator: "
+                   + " or ".join(ALLOCATORS) + f" (default {CoverageConfig.allocator})")
     g.add_argument("--realtime", nargs="?", type=float, const=1.0, default=None,
                    metavar="FACTOR", help="pace the world to wall clock x FACTOR, not lockstep")
     g.add_argument("--set", action="append", type=_override, default=[], metavar="FIELD=VALUE",
@@ -82,8 +85,10 @@ def mission_config_from_args(args: argparse.Namespace) -> MissionConfig:
     overrides: dict[str, Any] = dict(args.set)
     if args.mission is not None:
         overrides["name"] = args.mission
-    if args.drones is not None:
-        overrides["drones"] = args.drones
+    for name, dotted in (("drones", "drones"), ("seed", "seed"),
+                         ("allocator", "coverage.allocator")):
+        if getattr(args, name, None) is not None:
+            overrides[dotted] = getattr(args, name)
     if args.realtime is not None:
         overrides["sim.lockstep"] = False
         overrides["sim.realtime_factor"] = args.realtime

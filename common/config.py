@@ -175,6 +175,25 @@ class PlanningConfig:
     max_attempts: int = _num(5, 1, 1000)  # failed replans before a goal is unreachable
 
 
+ALLOCATORS = ("balanced", "bfs")
+
+
+@dataclass(frozen=True)
+class CoverageConfig:
+    """The cooperative scan: the coverage grid, the scouts' altitudes and speed, the allocator.
+
+    Scout i (from 0) flies at ``altitude_m + i * altitude_step_m``; over a cell's centre its
+    person detector must see the whole cell (checked in ``MissionConfig``)."""
+
+    cell_m: float = _num(3.0, 0.5, 100.0)  # side of a coverage cell
+    altitude_m: float = _num(2.5, 0.3, 100.0)  # the lowest scout's altitude
+    altitude_step_m: float = _num(0.5, 0.1, 10.0)  # between the scouts' altitudes
+    speed_mps: float = _num(2.0, 0.05, 20.0)  # cruise speed while scanning
+    accel_mps2: float = _num(2.0, 0.05, 20.0)
+    allocator: str = field(default="balanced", metadata={"choices": ALLOCATORS})
+    time_limit_s: float = _num(600.0, 1.0, 1e6)  # sim s until the mission ends incomplete
+
+
 @dataclass(frozen=True)
 class MissionConfig:
     """Everything one mission is configured with."""
@@ -190,10 +209,22 @@ class MissionConfig:
     sensors: SensorConfig = field(default_factory=SensorConfig)
     map: MapConfig = field(default_factory=MapConfig)
     planning: PlanningConfig = field(default_factory=PlanningConfig)
+    coverage: CoverageConfig = field(default_factory=CoverageConfig)
 
     def __post_init__(self) -> None:
         if not valid_name(self.name):
             raise ConfigError(f"name: {self.name!r} must be 1-64 letters, digits, '_' or '-'")
+        c, half = self.coverage, math.radians(self.sensors.detector_half_angle_deg)
+        footprint = min(c.altitude_m * math.tan(half), self.sensors.detector_range_m)
+        if footprint < c.cell_m / math.sqrt(2):
+            raise ConfigError(
+                f"coverage.altitude_m: at {c.altitude_m} m the detector sees {footprint:.2f} m "
+                f"around the drone, less than half a {c.cell_m} m cell's diagonal; fly higher, "
+                "widen sensors.detector_half_angle_deg or make coverage.cell_m smaller")
+
+    def altitude(self, index: int) -> float:
+        """Scan altitude [m] of scout ``index`` (0-based): unique per drone."""
+        return self.coverage.altitude_m + index * self.coverage.altitude_step_m
 
     @property
     def drone_ids(self) -> tuple[str, ...]:
@@ -220,6 +251,9 @@ def _coerce(value: Any, hint: Any, name: str, meta: typing.Mapping[str, Any]) ->
     if hint is str:
         if not isinstance(value, str):
             raise ConfigError(f"{name}: expected a string, got {value!r}")
+        choices = meta.get("choices")
+        if choices and value not in choices:
+            raise ConfigError(f"{name}: {value!r} is not one of {', '.join(choices)}")
         return value
     raise TypeError(f"config cannot handle {hint!r} of {name}")
 

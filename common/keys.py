@@ -46,6 +46,17 @@ class Keys:
     def drone_obstacles(self, drone_id: str) -> str:
         return f"{self.prefix}/drone/{drone_id}/obstacles"
 
+    def drone_task(self, drone_id: str) -> str:
+        return f"{self.prefix}/drone/{drone_id}/task"
+
+    @property
+    def mission_status(self) -> str:
+        return f"{self.prefix}/mission/status"
+
+    @property
+    def mission_event(self) -> str:
+        return f"{self.prefix}/mission/event"
+
     @property
     def map_update(self) -> str:
         return f"{self.prefix}/map/update"

@@ -101,9 +101,11 @@ class AgentMode(StrEnum):
 @dataclass(frozen=True, slots=True)
 class AgentStatus:
     """An agent's progress: mode, target [m; world], whether it has arrived there, and why not
-    if it cannot (``detail``, empty otherwise)."""
+    if it cannot (``detail``, empty otherwise). On a task (``assignment`` > 0, 0 before any):
+    ``progress`` waypoints of that task are behind it, passed or given up; ``skipped`` lists the
+    indices of those given up (``detail`` says why the last one was)."""
 
-    SCHEMA: ClassVar[int] = 1
+    SCHEMA: ClassVar[int] = 2
     KEY_ID_FIELD: ClassVar[str] = "sender"
 
     sender: str
@@ -113,10 +115,109 @@ class AgentStatus:
     target: Vec3
     arrived: bool
     detail: str
+    assignment: int
+    progress: int
+    skipped: tuple[int, ...]
 
     def check(self) -> None:
         _check_frame(self.frame)
         AgentMode(self.mode)
+        if self.assignment < 0 or self.progress < 0 or any(k < 0 for k in self.skipped):
+            raise ValueError("negative assignment, progress or skipped index")
+        if any(k >= self.progress for k in self.skipped):
+            raise ValueError("a skipped waypoint lies ahead of the progress")
+
+
+class TaskKind(StrEnum):
+    """What the coordinator asks of a drone."""
+
+    SCAN = "scan"  # fly through the waypoints (coverage cell centres) in order, then hold
+    RETURN = "return"  # fly to the one waypoint (home), then land there
+    HOLD = "hold"  # hover where it is
+    LAND = "land"  # land where it is
+
+
+MAX_WAYPOINTS = 100_000
+
+
+@dataclass(frozen=True, slots=True)
+class Task:
+    """The coordinator's order to drone ``drone_id``. ``assignment`` numbers the drone's tasks
+    from 1; a newer one replaces an older, an older one is stale. Waypoints are (x, y) float32
+    pairs [m; world] flown at ``altitude`` [m]; ``cells`` holds the flat coverage-cell index
+    (uint32) of each waypoint of a scan."""
+
+    SCHEMA: ClassVar[int] = 1
+    KEY_ID_FIELD: ClassVar[str] = "drone_id"
+
+    sender: str
+    drone_id: str
+    assignment: int
+    kind: str
+    altitude: float
+    waypoints: bytes
+    cells: bytes
+
+    @property
+    def waypoint_array(self) -> np.ndarray:
+        return _array(self.waypoints, "<f4", "waypoints", width=2)
+
+    @property
+    def cell_array(self) -> np.ndarray:
+        return _array(self.cells, "<u4", "cells")
+
+    def check(self) -> None:
+        _check_name(self.drone_id, "drone_id")
+        kind = TaskKind(self.kind)
+        if self.assignment < 1:
+            raise ValueError(f"assignment {self.assignment} < 1")
+        if not 0.0 < self.altitude <= 1000.0:
+            raise ValueError(f"altitude {self.altitude} outside (0, 1000]")
+        points = self.waypoint_array
+        _finite(points, "waypoints")
+        if len(points) > MAX_WAYPOINTS:
+            raise ValueError(f"{len(points)} waypoints, more than {MAX_WAYPOINTS}")
+        wanted = {TaskKind.SCAN: None, TaskKind.RETURN: 1, TaskKind.HOLD: 0, TaskKind.LAND: 0}
+        if wanted[kind] is not None and len(points) != wanted[kind]:
+            raise ValueError(f"a {kind} task takes {wanted[kind]} waypoints, not {len(points)}")
+        cells = len(self.cell_array)
+        if cells != (len(points) if kind is TaskKind.SCAN else 0):
+            raise ValueError(f"{cells} cells for {len(points)} waypoints of a {kind} task")
+
+
+class MissionPhase(StrEnum):
+    WAITING = "waiting"  # for the scouts to appear
+    SCANNING = "scanning"
+    RETURNING = "returning"  # every reachable cell scanned; drones on their way home
+    COMPLETE = "complete"
+    INCOMPLETE = "incomplete"  # time limit: cells left
+    ABORTED = "aborted"
+
+    @property
+    def final(self) -> bool:
+        return self in (MissionPhase.COMPLETE, MissionPhase.INCOMPLETE, MissionPhase.ABORTED)
+
+
+@dataclass(frozen=True, slots=True)
+class MissionStatus:
+    """The coordinator's view of the mission at ``sim_time`` [s]: its phase and the coverage
+    grid's cell counts; ``detail`` gives the reason of a final phase."""
+
+    SCHEMA: ClassVar[int] = 1
+    KEY_ID_FIELD: ClassVar[str] = ""
+
+    sender: str
+    sim_time: float
+    phase: str
+    cells_total: int
+    cells_scanned: int
+    cells_unreachable: int
+    detail: str
+
+    def check(self) -> None:
+        MissionPhase(self.phase)
+        if not 0 <= self.cells_scanned + self.cells_unreachable <= self.cells_total:
+            raise ValueError("cell counts do not add up")
 
 
 class EventKind(StrEnum):

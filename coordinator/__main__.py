@@ -1,4 +1,4 @@
-"""``python -m coordinator``: the coordinator process (shared map)."""
+"""``python -m coordinator``: the coordinator process (shared map, coverage, dispatch)."""
 
 from __future__ import annotations
 
@@ -16,9 +16,9 @@ from coordinator.node import CoordinatorNode
 
 
 def run(cfg: MissionConfig, bus_cfg: BusConfig, stop: threading.Event,
-        run_dir: Path | None = None) -> int:
+        run_dir: Path | None = None, dispatch: bool = True) -> int:
     with Bus(bus_cfg, Keys(cfg.name), "coordinator") as bus:
-        CoordinatorNode(cfg, bus, run_dir).run(stop)
+        CoordinatorNode(cfg, bus, run_dir, dispatch).run(stop)
     return EXIT_OK
 
 
@@ -27,13 +27,15 @@ def main(argv: list[str] | None = None) -> int:
     add_mission_arguments(parser)
     parser.add_argument("--run-dir", type=Path, default=None,
                         help="write the final map and the coordinator's results here")
+    parser.add_argument("--no-dispatch", action="store_true",
+                        help="keep the shared map only; send no tasks (agents fly --goto)")
     add_bus_arguments(parser)
     args = parser.parse_args(argv)
     started = start_process("coordinator", args)
     if started is None:
         return EXIT_USAGE
     cfg, stop = started
-    return run(cfg, bus_config_from_args(args), stop, args.run_dir)
+    return run(cfg, bus_config_from_args(args), stop, args.run_dir, not args.no_dispatch)
 
 
 if __name__ == "__main__":

@@ -51,18 +51,96 @@ def map_quality(geometry: GridGeometry, states: np.ndarray, trees: np.ndarray,
     return out
 
 
-def evaluate_run(run_dir: Path) -> dict:
-    """The map part of the mission report, from the files in ``run_dir``."""
+def ground_coverage(run_dir: Path, cell_m: float, unreachable: list[tuple[int, int]],
+                    width: float, height: float) -> dict[str, float]:
+    """Coverage from what the detectors saw (the world's ``coverage.npz``): the fraction of the
+    free ground in reachable coverage cells that some detector saw, and the overlap."""
+    saved = np.load(run_dir / "coverage.npz")
+    seen_by, free = saved["seen_by"], saved["free"].astype(bool)
+    res = float(saved["resolution"])
+    ny, nx = free.shape
+    xs, ys = (np.arange(nx) + 0.5) * res, (np.arange(ny) + 0.5) * res
+    cells = GridGeometry(width, height, cell_m)
+    owner = cells.index_of(np.column_stack([np.tile(xs, ny), np.repeat(ys, nx)]))
+    reachable = np.ones(cells.size, bool)
+    for c, r in unreachable:
+        reachable[r * cells.nx + c] = False
+    wanted = free & reachable[np.maximum(owner, 0)].reshape(ny, nx) & (owner >= 0).reshape(ny, nx)
+    seen = (seen_by != 0) & wanted
+    counts = np.zeros(seen_by.shape, np.uint8)
+    bits = seen_by.copy()
+    while bits.any():  # popcount: how many drones saw each point
+        counts += (bits & np.uint64(1)).astype(np.uint8)
+        bits >>= np.uint64(1)
+    area = res * res
+    free_m2 = float(wanted.sum()) * area
+    return {"area_fraction": float(seen.sum()) / max(int(wanted.sum()), 1),
+            "free_area_m2": round(free_m2, 2), "seen_area_m2": round(float(seen.sum()) * area, 2),
+            "overlap_area_m2": round(float(((counts > 1) & wanted).sum()) * area, 2)}
+
+
+def planning_figures(run_dir: Path) -> dict:
+    """Planning calls and their CPU times over every agent of the run."""
+    ms: list[float] = []
+    out = {"calls": 0, "legs": 0, "replans": 0, "unreachable": 0}
+    for path in sorted(run_dir.glob("agent_*.json")):
+        agent = json.loads(path.read_text())
+        ms += agent["planning_ms"]
+        out["legs"] += agent["legs"]
+        out["replans"] += agent["replans"]
+        out["unreachable"] += agent["skipped"]
+    out["calls"] = len(ms)
+    out["median_ms"] = round(float(np.median(ms)), 3) if ms else None
+    out["p95_ms"] = round(float(np.percentile(ms, 95)), 3) if ms else None
+    return out
+
+
+def evaluate_run(run_dir: Path, wall_s: float | None = None) -> dict:
+    """The mission report, from the files in ``run_dir``: the coordinator's record joined with
+    an evaluation against the world's ground truth (schema: README, "The mission report")."""
     truth = json.loads((run_dir / "ground_truth.json").read_text())
     world = json.loads((run_dir / "world_results.json").read_text())
+    coord = json.loads((run_dir / "coordinator_results.json").read_text())
     saved = np.load(run_dir / "map.npz")
     ny, nx = (int(v) for v in saved["shape"])
     res = float(saved["resolution"])
     geometry = GridGeometry(nx * res, ny * res, res)
     trees = np.asarray(truth["trees"], float).reshape(-1, 3)
-    return {"map": map_quality(geometry, saved["states"], trees,
-                               np.asarray(world["trunks_hit"], int)),
-            "collisions": sum(len(d["collisions"]) for d in world["drones"].values()),
-            "drones": {d: {"collisions": len(v["collisions"]),
-                           "min_clearance_m": v["min_clearance_m"]}
-                       for d, v in world["drones"].items()}}
+    mission = coord.get("mission", {})
+    sim_s = float(world["sim_time_s"])
+    report: dict = {}
+    if mission:
+        report.update(outcome=mission["outcome"], reason=mission["reason"])
+    report.update(sim_time_s=round(sim_s, 3))
+    if wall_s is not None:
+        report.update(wall_time_s=round(wall_s, 2), real_time_factor=round(sim_s / wall_s, 2))
+    drones = {}
+    for d, v in world["drones"].items():
+        drones[d] = {"id": d, "role": "scout", "distance_m": v.get("distance_m"),
+                     "cells_scanned": mission.get("drones", {}).get(d, {}).get("cells_scanned"),
+                     "collisions": len(v["collisions"]), "min_clearance_m": v["min_clearance_m"]}
+    if mission:
+        unreachable = [tuple(json.loads(k)) for k in mission["unreachable"]]
+        cover = ground_coverage(run_dir, mission["cell_m"], unreachable, geometry.width_m,
+                                geometry.height_m)
+        scouts = len(mission["drones"])
+        lower = cover["free_area_m2"] / (scouts * mission["cell_m"] * mission["speed_mps"])
+        report.update(
+            allocator=mission["allocator"],
+            coverage={**cover, "cells_total": mission["cells_total"],
+                      "cells_scanned": mission["cells_scanned"],
+                      "cells_unreachable": mission["cells_unreachable"],
+                      "unreachable": mission["unreachable"]},
+            coverage_time_s=mission["coverage_time_s"], lower_bound_s=round(lower, 2),
+            coverage_over_lower_bound=(round(mission["coverage_time_s"] / lower, 3)
+                                       if mission["coverage_time_s"] else None))
+    report.update(
+        collisions=sum(len(d["collisions"]) for d in world["drones"].values()),
+        drones=list(drones.values()),
+        map=map_quality(geometry, saved["states"], trees, np.asarray(world["trunks_hit"], int)),
+        planning=planning_figures(run_dir),
+        bus={"dropped": {"coordinator": coord.get("bus_dropped", {}),
+                         "world": world.get("bus_dropped", {}),
+                         **{p.stem: json.loads(p.read_text()).get("bus_dropped", {})
+                            for p in sorted(run_dir.glob("agent_*.json"))}}})
+    return report

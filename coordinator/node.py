@@ -1,7 +1,9 @@
 """The coordinator process: merges every drone's obstacle reports into the shared map,
-publishes the changed cells at a bounded rate and answers snapshot queries.
+publishes the changed cells at a bounded rate and answers snapshot queries; with dispatch on,
+also runs the mission: waits for the scouts, splits the coverage grid among them, follows their
+progress, judges which cells are reachable, sends them home and ends the mission.
 
-Its clock is the simulation's: the newest ``sim_time`` seen in a report.
+Its clock is the simulation's: the newest ``sim_time`` seen in a report or status.
 """
 
 from __future__ import annotations
@@ -17,17 +19,34 @@ from pathlib import Path
 
 import numpy as np
 
+from agents.occupancy import blocked_from_map
 from common.bus import Bus
 from common.config import MissionConfig
 from common.files import write_json
 from common.grid import GridGeometry
 from common.inbox import drain
-from common.messages import EventKind, MapSnapshot, MapUpdate, ObstacleReport, WorldEvent
+from common.layout import BASE_XY, launch_positions
+from common.messages import (
+    AgentStatus,
+    EventKind,
+    MapSnapshot,
+    MapUpdate,
+    MissionPhase,
+    MissionStatus,
+    ObstacleReport,
+    WorldEvent,
+)
+from coordinator.coverage import CellStatus, Coverage
+from coordinator.dispatch import Dispatcher
 from coordinator.mapping import OccupancyGrid, trace_beams
 
 log = logging.getLogger(__name__)
 EDGE_MARGIN_M = 1.0  # a sensor origin may lie this far outside the area
 RANGE_MARGIN_M = 0.5  # a beam end may lie this far beyond the lidar's range
+STATUS_EVERY_S = 0.5  # sim s between mission status messages
+REACH_EVERY_S = 1.0  # sim s between judgements of which cells are reachable
+PROGRESS_EVERY_S = 5.0  # sim s between progress lines in the log
+FINAL_GRACE_S = 5.0  # wall s the final status is repeated while waiting for the world to stop
 
 
 def report_problem(cfg: MissionConfig, report: ObstacleReport) -> str | None:
@@ -47,10 +66,12 @@ def report_problem(cfg: MissionConfig, report: ObstacleReport) -> str | None:
 
 
 class CoordinatorNode:
-    """Owns the shared map of mission ``cfg``."""
+    """Owns the shared map of mission ``cfg`` and, if ``dispatch``, runs its coverage."""
 
-    def __init__(self, cfg: MissionConfig, bus: Bus, run_dir: Path | None = None) -> None:
+    def __init__(self, cfg: MissionConfig, bus: Bus, run_dir: Path | None = None,
+                 dispatch: bool = True) -> None:
         self.cfg = cfg
+        self.dispatch = dispatch
         self.bus = bus
         self.run_dir = run_dir
         self.geometry = GridGeometry(cfg.forest.width_m, cfg.forest.height_m,
@@ -71,6 +92,21 @@ class CoordinatorNode:
         bus.subscribe(keys.all_drones("obstacles"), ObstacleReport,
                       lambda key, m: self._inbox.put(("report", key, m)))
         bus.subscribe(keys.world_event, WorldEvent, lambda key, m: self._inbox.put(("event", m)))
+        homes = {d: (p[0], p[1]) for d, p in zip(cfg.drone_ids, launch_positions(cfg))}
+        self.coverage = Coverage.for_mission(cfg)
+        self.dispatcher = Dispatcher(cfg, self.coverage, homes)
+        self.present: set[str] = set()
+        self._started_wall = time.monotonic()
+        self._next_status = 0.0
+        self._next_progress = 0.0
+        self._next_reach = REACH_EVERY_S
+        self._status_pub = bus.publisher(keys.mission_status)
+        self._tasks = {d: bus.publisher(keys.drone_task(d)) for d in cfg.drone_ids}
+        if dispatch:
+            bus.subscribe(keys.all_drones("status"), AgentStatus,
+                          lambda key, m: self._inbox.put(("status", key, m)))
+            bus.watch_alive(keys.all_alive("agent"),
+                            lambda node, up: self._inbox.put(("alive", node, up)))
         self._updates = bus.publisher(keys.map_update)
         self._snapshots = bus.serve(keys.map_snapshot)
         self._token = bus.declare_token("coordinator", "coordinator")
@@ -119,20 +155,84 @@ class CoordinatorNode:
                            zlib.compress(self.published.tobytes(), 6))
 
     def step(self, timeout: float = 0.05) -> None:
-        """Merge what arrived, publish an update when due, answer snapshot queries."""
+        """Merge what arrived, publish an update when due, answer snapshot queries, move the
+        mission on."""
         for item in drain(self._inbox, timeout):
             if item[0] == "report":
                 self.merge(item[2])
+            elif item[0] == "status":
+                self._on_status(item[1], item[2])
+            elif item[0] == "alive":
+                (self.present.add if item[2] else self.present.discard)(item[1])
             elif item[1].kind == EventKind.STOPPED:
                 self.world_stopped = True
         due = self.sim_time >= self._next_update or self.world_stopped
         if due and self.publish_update() is not None:
             self._next_update = self.sim_time + 1.0 / self.cfg.map.update_hz
         self._snapshots.answer(lambda _params: self.snapshot())
+        if self.dispatch:
+            self._run_mission()
+
+    def _on_status(self, key: str, status: AgentStatus) -> None:
+        if status.sender not in self.dispatcher.tracks:
+            self.bus.reject("status", key, "no such drone in this mission")
+            return
+        self.sim_time = max(self.sim_time, status.sim_time)
+        self.dispatcher.on_status(status, self.sim_time)
+
+    def _run_mission(self) -> None:
+        d, t = self.dispatcher, self.sim_time
+        before = d.phase
+        if d.phase is MissionPhase.WAITING:
+            scouts = [x for x in self.cfg.drone_ids if x in self.present]
+            late = time.monotonic() - self._started_wall > self.cfg.sim.startup_timeout_s
+            if len(scouts) == len(self.cfg.drone_ids) or (late and scouts):
+                if len(scouts) < len(self.cfg.drone_ids):
+                    log.warning("starting with scouts %s only", scouts)
+                d.start(t, scouts)
+        elif not d.phase.final:
+            if t >= self._next_reach:
+                self._next_reach = t + REACH_EVERY_S
+                self._judge_reachability(t)
+            d.tick(t)
+        for task in d.take_outbox():
+            self._tasks[task.drone_id].put(task)
+        if d.phase is not before or t >= self._next_status or d.phase.final:
+            self._next_status = t + STATUS_EVERY_S
+            status = self.mission_status()
+            self._status_pub.put(status)
+            if d.phase is not before or t >= self._next_progress:
+                self._next_progress = t + PROGRESS_EVERY_S
+                log.info("progress: %s at %.1f s sim, %d/%d cells scanned, %d unreachable%s",
+                         status.phase, t, status.cells_scanned, status.cells_total,
+                         status.cells_unreachable, f" ({d.detail})" if d.detail else "")
+
+    def _judge_reachability(self, t: float) -> None:
+        blocked = blocked_from_map(self.geometry, self.published, self.cfg.planning.inflation_m)
+        flags = np.frombuffer(blocked.flags, np.uint8).reshape(self.geometry.shape).astype(bool)
+        found = self.coverage.judge_reachability(self.geometry, flags, BASE_XY)
+        for flat, why in found:
+            log.info("cell %s unreachable: %s", self.coverage.cell_id(flat), why)
+        if found:
+            self.dispatcher.drop_unreachable(t)
+
+    def mission_status(self) -> MissionStatus:
+        c, d = self.coverage, self.dispatcher
+        return MissionStatus("coordinator", self.sim_time, d.phase.value, c.total,
+                             c.count(CellStatus.SCANNED), c.count(CellStatus.UNREACHABLE),
+                             d.detail)
 
     def run(self, stop: threading.Event) -> None:
+        """Until the world stops (or ``stop``); with dispatch, the mission's end stops the world:
+        the final status is repeated until it has (at most ``FINAL_GRACE_S``)."""
+        final_since = None
         while not stop.is_set() and not self.world_stopped:
             self.step()
+            if self.dispatcher.phase.final:
+                final_since = final_since or time.monotonic()
+                if time.monotonic() - final_since > FINAL_GRACE_S:
+                    log.warning("the world did not stop after the mission ended")
+                    break
         self.step(0.0)
         if self.run_dir is not None:
             self.write_map(self.run_dir / "map.npz")
@@ -147,7 +247,30 @@ class CoordinatorNode:
 
     def results(self) -> dict:
         merge_ms = sorted(1e3 * s for s in self.merge_s)
-        return {"sim_time_s": self.sim_time, "reports": dict(self.reports),
-                "map_updates": self.seq, "map_update_bytes": self.update_bytes,
-                "merge_ms_median": merge_ms[len(merge_ms) // 2] if merge_ms else math.nan,
-                "bus_dropped": dict(self.bus.dropped)}
+        out = {"sim_time_s": self.sim_time, "reports": dict(self.reports),
+               "map_updates": self.seq, "map_update_bytes": self.update_bytes,
+               "merge_ms_median": merge_ms[len(merge_ms) // 2] if merge_ms else math.nan,
+               "bus_dropped": dict(self.bus.dropped)}
+        if self.dispatch:
+            out["mission"] = self.mission_record()
+        return out
+
+    def mission_record(self) -> dict:
+        """The coverage mission as the coordinator saw it, for the report."""
+        d, c = self.dispatcher, self.coverage
+        final = d.phase.final
+        return {"outcome": d.phase.value if final else MissionPhase.ABORTED.value,
+                "reason": d.detail if final else f"stopped in phase {d.phase.value}",
+                "allocator": self.cfg.coverage.allocator,
+                "coverage_time_s": d.coverage_time_s,
+                "cell_m": self.cfg.coverage.cell_m, "speed_mps": self.cfg.coverage.speed_mps,
+                "grid": [c.geometry.nx, c.geometry.ny],
+                "cells_total": c.total, "cells_scanned": c.count(CellStatus.SCANNED),
+                "cells_unreachable": c.count(CellStatus.UNREACHABLE),
+                "unreachable": {str(list(c.cell_id(f))): why for f, why in c.reasons.items()},
+                "drones": {tr.drone_id: {"altitude_m": tr.altitude,
+                                         "cells_scanned": tr.cells_scanned,
+                                         "tasks": tr.assignment,
+                                         "tours": [[list(c.cell_id(f)) for f in tour]
+                                                   for tour in d.tours[tr.drone_id]]}
+                           for tr in d.tracks.values()}}

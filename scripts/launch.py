@@ -2,9 +2,13 @@
 
 Run through ``scripts/run_swarm.sh``. Children are separate commands (never forked after a
 Zenoh session is open: this launcher opens none). Their output goes to ``<run-dir>/<name>.log``;
-``<run-dir>/processes.json`` lists role, id and pid of each. The launcher exits 0 when every
-drone has done its flight, non-zero naming the process that failed, and on SIGINT/SIGTERM stops
-every child (SIGTERM, then SIGKILL after a grace period) before it exits.
+``<run-dir>/processes.json`` lists role, id and pid of each.
+
+By default the mission is the cooperative scan: the coordinator splits the area among the
+scouts, they scan it and come home, every process exits, and the launcher writes
+``report.json`` and exits 0 only when the outcome is complete. With ``--goto`` each drone flies
+to a point, holds and lands instead (no tasks). Any child failing stops the rest, named; on
+SIGINT/SIGTERM every child is stopped (SIGTERM, then SIGKILL after a grace period).
 """
 
 from __future__ import annotations
@@ -86,26 +90,29 @@ def bus_args(layout: Layout, port: int, hub: bool) -> list[str]:
     return ["--listen", "tcp/127.0.0.1:0", "--connect", endpoint]
 
 
-def plan_children(cfg: MissionConfig, mission_args: list[str], goto: tuple[float, float, float],
-                  layout: Layout, port: int, gui: bool = False,
-                  run_dir: Path | None = None) -> list[Child]:
-    """The processes of one mission, in start order."""
+def plan_children(cfg: MissionConfig, mission_args: list[str],
+                  goto: tuple[float, float, float] | None, layout: Layout, port: int,
+                  gui: bool = False, run_dir: Path | None = None) -> list[Child]:
+    """The processes of one mission, in start order (``goto`` None: the coverage mission)."""
+    into = ["--run-dir", str(run_dir)] if run_dir else []
     py = [sys.executable, "-m"]
     children = []
     if layout is Layout.ROUTER:
         children.append(Child("router", "router", [*py, "common.router", "--listen",
                                                     f"tcp/127.0.0.1:{port}"]))
     children.append(Child("world", "world", [*py, "world", *mission_args,
-                                             *(["--gui"] if gui else []),
-                                             *(["--run-dir", str(run_dir)] if run_dir else []),
+                                             *(["--gui"] if gui else []), *into,
                                              *bus_args(layout, port, hub=True)]))
     children.append(Child("coordinator", "coordinator", [
-        *py, "coordinator", *mission_args, *(["--run-dir", str(run_dir)] if run_dir else []),
+        *py, "coordinator", *mission_args, *into, *(["--no-dispatch"] if goto else []),
         *bus_args(layout, port, False)]))
     for i, drone in enumerate(cfg.drone_ids):
-        target = f"{goto[0] + TARGET_SPACING_M * i},{goto[1]},{goto[2]}"
-        children.append(Child("agent", drone, [*py, "agents", "--id", drone, "--goto", target,
-                                               *mission_args, *bus_args(layout, port, False)]))
+        flight = []
+        if goto is not None:
+            flight = ["--goto", f"{goto[0] + TARGET_SPACING_M * i},{goto[1]},{goto[2]}"]
+        children.append(Child("agent", drone, [*py, "agents", "--id", drone, *flight,
+                                               *mission_args, *into,
+                                               *bus_args(layout, port, False)]))
     return children
 
 
@@ -168,6 +175,45 @@ def tail(path: Path | None, lines: int = 15) -> str:
     return "\n".join("    " + line for line in text)
 
 
+class Progress:
+    """Echoes the coordinator's progress lines from its log."""
+
+    def __init__(self, log: Path | None) -> None:
+        self.log, self.offset = log, 0
+
+    def poll(self) -> None:
+        if self.log is None or not self.log.exists():
+            return
+        with self.log.open("rb") as f:
+            f.seek(self.offset)
+            chunk = f.read()
+        end = chunk.rfind(b"\n") + 1
+        self.offset += end
+        for line in chunk[:end].decode(errors="replace").splitlines():
+            if "progress: " in line:
+                print("launcher: " + line.split("progress: ", 1)[1], flush=True)
+
+
+def watch_mission(sup: Supervisor, children: list[Child]) -> int:
+    """Wait until every child has exited; the first that fails stops the watch, named."""
+    progress = Progress(next((c.log for c in children if c.role == "coordinator"), None))
+    running = list(children)
+    while running:
+        progress.poll()
+        for c in list(running):
+            code = c.proc.poll() if c.proc else None
+            if code is None:
+                continue
+            running.remove(c)
+            if code != EXIT_OK:
+                print(f"launcher: {c.name} failed: {describe_exit(code)}; see {c.log}\n"
+                      f"{tail(c.log)}", file=sys.stderr)
+                return EXIT_TIMEOUT if code == EXIT_TIMEOUT else EXIT_FAILED
+        time.sleep(0.1)
+    progress.poll()
+    return EXIT_OK
+
+
 def watch(sup: Supervisor, children: list[Child]) -> int:
     """Wait until every agent is done or something fails; return the launcher's exit status."""
     agents = [c for c in children if c.role == "agent"]
@@ -197,12 +243,12 @@ def watch(sup: Supervisor, children: list[Child]) -> int:
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(
         prog="scripts/run_swarm.sh",
-        description="Run a mission: the world and every drone agent as separate processes.")
+        description="Run a mission: the world, the coordinator and every drone agent as "
+                    "separate processes. By default the scouts scan the whole area together.")
     add_mission_arguments(parser)
-    parser.add_argument("--goto", type=vec3, default=(5.0, 5.0, 2.0), metavar="X,Y,Z",
-                        help="each drone takes off, flies there (drone i shifted by "
-                             f"{TARGET_SPACING_M} m x i along x), holds and lands "
-                             "(default 5,5,2)")
+    parser.add_argument("--goto", type=vec3, default=None, metavar="X,Y,Z",
+                        help="instead of the scan, each drone takes off, flies there (drone i "
+                             f"shifted by {TARGET_SPACING_M} m x i along x), holds and lands")
     parser.add_argument("--time-limit", type=float, default=None, metavar="SECONDS",
                         help="sim seconds the flight may take before it counts as failed")
     parser.add_argument("--layout", choices=[v.value for v in Layout], default=Layout.PEER.value,
@@ -219,7 +265,8 @@ def mission_argv(args: argparse.Namespace) -> list[str]:
     """The mission flags forwarded unchanged to every child."""
     out: list[str] = []
     for flag, value in (("--mission", args.mission), ("--config", args.config),
-                        ("--drones", args.drones)):
+                        ("--drones", args.drones), ("--seed", args.seed),
+                        ("--allocator", args.allocator)):
         if value is not None:
             out += [flag, str(value)]
     if args.realtime is not None:
@@ -236,15 +283,19 @@ def main(argv: list[str] | None = None) -> int:
     forwarded = mission_argv(args)
     try:
         cfg = mission_config_from_args(args)
-        check_target(cfg, args.goto, cfg.drones, TARGET_SPACING_M)
+        if args.goto is not None:
+            check_target(cfg, args.goto, cfg.drones, TARGET_SPACING_M)
     except ConfigError as exc:
         print(f"run_swarm: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
     run_dir = args.run_dir or ROOT / "runs" / f"{stamp}-{cfg.name}"
     run_dir.mkdir(parents=True, exist_ok=True)
-    print(f"launcher: mission {cfg.name!r}, {cfg.drones} drone(s), run directory {run_dir}")
+    what = f"goto {args.goto}" if args.goto else f"scan with the {cfg.coverage.allocator} allocator"
+    print(f"launcher: mission {cfg.name!r}, {cfg.drones} drone(s), {what}, "
+          f"run directory {run_dir}", flush=True)
     sup = Supervisor(run_dir)
+    wall0 = time.monotonic()
     interrupted = []
 
     def on_signal(signum: int, _frame: object) -> None:
@@ -261,7 +312,7 @@ def main(argv: list[str] | None = None) -> int:
             sup.start(child)
         print("launcher: started " + ", ".join(f"{c.name} ({c.proc.pid})" for c in children
                                                if c.proc))
-        code = watch(sup, children)
+        code = watch(sup, children) if args.goto else watch_mission(sup, children)
     except KeyboardInterrupt:
         print(f"launcher: {signal.Signals(interrupted[0]).name if interrupted else 'interrupt'}"
               "; stopping every process", file=sys.stderr)
@@ -271,22 +322,34 @@ def main(argv: list[str] | None = None) -> int:
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
         sup.stop_all()
     if code == EXIT_OK:
-        write_report(run_dir)
-        print("launcher: mission complete")
+        report = write_report(run_dir, time.monotonic() - wall0)
+        outcome = report.get("outcome", "complete") if report else "unknown"
+        if args.goto is None and outcome != "complete":
+            print(f"launcher: mission {outcome}: {report.get('reason', '') if report else ''}",
+                  file=sys.stderr)
+            return EXIT_FAILED
+        print(f"launcher: mission {outcome}")
     return code
 
 
-def write_report(run_dir: Path) -> None:
+def write_report(run_dir: Path, wall_s: float) -> dict | None:
     """Judge the run against the ground truth; write ``report.json``."""
     try:
-        report = evaluate_run(run_dir)
+        report = evaluate_run(run_dir, wall_s)
     except FileNotFoundError as exc:
         print(f"launcher: no evaluation: {exc.filename} is missing", file=sys.stderr)
-        return
+        return None
     write_json(run_dir / "report.json", report)
     m = report["map"]
-    print(f"launcher: map recall {m['recall']:.3f}, precision {m['precision']:.3f}, "
-          f"collisions {report['collisions']}; report in {run_dir / 'report.json'}")
+    line = (f"launcher: map recall {m['recall']:.3f}, precision {m['precision']:.3f}, "
+            f"collisions {report['collisions']}")
+    if "coverage" in report:
+        c = report["coverage"]
+        line += (f", coverage {100 * c['area_fraction']:.1f} % of the reachable area in "
+                 f"{report['coverage_time_s']} s sim ({report['real_time_factor']:.1f}x real "
+                 "time)")
+    print(f"{line}; report in {run_dir / 'report.json'}")
+    return report
 
 
 if __name__ == "__main__":

@@ -13,9 +13,9 @@ from common.bus import Bus, BusConfig, add_bus_arguments, bus_config_from_args
 from common.cli import ConfigError, add_mission_arguments, start_process
 from common.config import MissionConfig
 from common.keys import Keys
+from common.layout import BASE_XY, launch_positions
 from common.process import EXIT_OK, EXIT_USAGE
 from world.forest import generate_forest
-from world.layout import BASE_XY, launch_positions
 from world.node import WorldNode
 from world.perception import Perception
 from world.physics import Physics

@@ -6,6 +6,9 @@ time), then runs the frame's physics steps. An agent that misses the bound is ma
 not waited for again until it answers; its drone keeps its last command for ``sim.stale_frames``
 frames, then the world flies the failsafe (hold, then land). Real-time mode does not wait: it
 paces frames to the wall clock times ``sim.realtime_factor`` and uses the newest commands.
+
+The world runs until stopped, until ``sim.max_sim_time_s``, or until the coordinator's mission
+status says the mission is over.
 """
 
 from __future__ import annotations
@@ -29,6 +32,8 @@ from common.messages import (
     DroneState,
     EventKind,
     LidarScan,
+    MissionPhase,
+    MissionStatus,
     PersonSighting,
     RotorCommand,
     WorldEvent,
@@ -83,6 +88,9 @@ class WorldNode:
                       lambda _key, msg: self._inbox.put(("cmd", msg)))
         bus.watch_alive(keys.all_alive(AGENT_ROLE),
                         lambda node, present: self._inbox.put(("alive", node, present)))
+        bus.subscribe(keys.mission_status, MissionStatus,
+                      lambda _key, msg: self._inbox.put(("mission", msg)))
+        self.mission_over = ""  # why the coordinator ended the mission, once it has
         self._token = bus.declare_token("world", "world")
 
     @property
@@ -102,6 +110,12 @@ class WorldNode:
                 self.links[node].present = present
                 if not present:
                     log.info("agent %s left", node)
+            return None
+        if item[0] == "mission":
+            status: MissionStatus = item[1]
+            if MissionPhase(status.phase).final and not self.mission_over:
+                self.mission_over = f"mission {status.phase}: {status.detail}"
+                log.info("coordinator: %s", self.mission_over)
             return None
         cmd: RotorCommand = item[1]
         link = self.links.get(cmd.sender)
@@ -223,14 +237,18 @@ class WorldNode:
                    f"{'lockstep' if self.cfg.sim.lockstep else 'real time'}")
         wall0 = time.monotonic()
         factor = self.cfg.sim.realtime_factor
-        while not stop.is_set() and self.sim_time < self.cfg.sim.max_sim_time_s:
+        while (not stop.is_set() and self.sim_time < self.cfg.sim.max_sim_time_s
+               and not self.mission_over):
             self.step()
             if not self.cfg.sim.lockstep:
                 ahead = wall0 + self.sim_time / factor - time.monotonic()
                 if ahead > 0:
                     stop.wait(ahead)
-        self.event(EventKind.STOPPED, detail=f"at {self.sim_time:.2f} s sim time")
         if self.run_dir is not None and self.perception is not None:
+            self.perception.save_arrays(self.run_dir)
             results = {"sim_time_s": self.sim_time, "frames": self.frame,
-                       "silences": self.silences, **self.perception.results()}
+                       "silences": self.silences, "stopped_by": self.mission_over or "signal",
+                       "bus_dropped": dict(self.bus.dropped),
+                       **self.perception.results()}
             write_json(self.run_dir / "world_results.json", results)
+        self.event(EventKind.STOPPED, detail=f"at {self.sim_time:.2f} s sim time")

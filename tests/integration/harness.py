@@ -11,10 +11,10 @@ import numpy as np
 from agents.node import AgentNode, Outcome
 from common.bus import Bus
 from common.config import MissionConfig
+from common.layout import launch_positions
 from common.messages import DroneState, Vec3, WorldEvent
 from coordinator.node import CoordinatorNode
 from world.forest import Forest
-from world.layout import launch_positions
 from world.node import WorldNode
 from world.perception import Perception
 from world.physics import BodyState, Physics
@@ -70,7 +70,7 @@ def fly_agents(cfg: MissionConfig, make_bus: Callable[[str], Bus], targets: dict
     world_bus = make_bus("world")
     observer = Observer(make_bus("observer"))
     stop = threading.Event()
-    coord = CoordinatorNode(cfg, make_bus("coordinator")) if coordinator else None
+    coord = CoordinatorNode(cfg, make_bus("coordinator"), dispatch=False) if coordinator else None
     coord_run = start_thread(lambda: coord.run(stop)) if coord else None
     agents = {d: AgentNode(cfg, make_bus(f"agent-{d}"), d, t) for d, t in targets.items()}
     loop = agent_loop or (lambda a, s: a.run(s))

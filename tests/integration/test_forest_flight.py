@@ -7,9 +7,9 @@ import numpy as np
 
 from agents.node import Outcome
 from common.config import load_config
+from common.layout import BASE_XY
 from tests.integration.harness import fly_agents
 from world.forest import generate_forest
-from world.layout import BASE_XY
 
 
 def test_a_drone_crosses_the_default_forest_without_touching_a_trunk(make_bus, mission) -> None:

@@ -31,7 +31,7 @@ def wait_until(condition, timeout: float = 5.0) -> None:
 def test_hostile_reports_are_dropped_and_counted_and_the_map_is_unchanged(make_bus,
                                                                            mission) -> None:
     cfg = load_config(None, {"name": mission, "forest.width_m": 10.0, "forest.height_m": 10.0})
-    coord = CoordinatorNode(cfg, make_bus("coordinator"))
+    coord = CoordinatorNode(cfg, make_bus("coordinator"), dispatch=False)
     attacker = make_bus("attacker")
     keys = attacker.keys
     stop = threading.Event()
@@ -84,7 +84,7 @@ payloads = st.binary(max_size=200) | st.builds(
 @given(batch=st.lists(payloads, min_size=300, max_size=300))
 def test_random_payloads_never_reach_the_map(make_bus, mission, batch: list[bytes]) -> None:
     cfg = load_config(None, {"name": mission, "forest.width_m": 10.0, "forest.height_m": 10.0})
-    coord = CoordinatorNode(cfg, make_bus("coordinator"))
+    coord = CoordinatorNode(cfg, make_bus("coordinator"), dispatch=False)
     pub = make_bus("attacker").session.declare_publisher(coord.bus.keys.drone_obstacles("d1"))
     wait_until(lambda: pub.matching_status.matching)
     for payload in batch:

@@ -9,9 +9,9 @@ import numpy as np
 
 from agents.node import AgentNode, Outcome
 from common.config import load_config
+from common.layout import launch_positions
 from common.messages import EventKind
 from tests.integration.harness import Observer, fly_agents, start_thread
-from world.layout import launch_positions
 from world.node import WorldNode
 from world.physics import Physics
 

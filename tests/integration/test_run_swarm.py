@@ -92,3 +92,27 @@ def test_bad_options_exit_2_naming_the_field(repo_root, tmp_path, args, message)
     assert proc.returncode == 2
     assert message in err
     assert not (tmp_path / "processes.json").exists()
+
+
+SMALL = ("--drones", "2", "--set", "forest.width_m=20", "--set", "forest.height_m=20",
+         "--set", "forest.trees=100")
+
+
+def test_two_scouts_scan_a_small_forest_completely_and_come_home(repo_root, tmp_path,
+                                                                  mission) -> None:
+    proc = launch(repo_root, "--no-dashboard", *SMALL, "--mission", mission,
+                  "--run-dir", str(tmp_path))
+    out, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, err[-3000:]
+    assert "mission complete" in out
+    report = json.loads((tmp_path / "report.json").read_text())
+    assert report["outcome"] == "complete" and report["allocator"] == "balanced"
+    assert report["coverage"]["area_fraction"] >= 0.99
+    assert report["coverage"]["cells_scanned"] + report["coverage"]["cells_unreachable"] == 49
+    assert report["collisions"] == 0
+    assert {d["id"] for d in report["drones"]} == {"d1", "d2"}
+    assert all(d["distance_m"] > 20 and d["cells_scanned"] > 0 for d in report["drones"])
+    assert report["coverage_time_s"] >= report["lower_bound_s"] > 0
+    assert report["planning"]["legs"] > 0 and report["map"]["recall"] >= 0.99
+    for drone in ("d1", "d2"):  # home and landed
+        assert f"{drone}: landed" in (tmp_path / f"agent-{drone}.log").read_text()

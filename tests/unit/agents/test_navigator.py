@@ -13,6 +13,8 @@ from common.grid import GridGeometry
 
 CFG = load_config()
 GEOMETRY = GridGeometry(20.0, 20.0, 0.1)
+MOTION = (CFG.flight.cruise_speed_mps, CFG.flight.cruise_accel_mps2,
+          CFG.flight.arrive_radius_m)  # speed, acceleration, arrival radius
 
 
 def fly(nav: Navigator, xy: np.ndarray, frames: int, grid_after: dict | None = None):
@@ -34,7 +36,7 @@ def test_an_enclosed_goal_is_reported_unreachable_after_bounded_attempts() -> No
     ring = np.column_stack([10 + 2.0 * np.cos(angles), 10 + 2.0 * np.sin(angles),
                             np.full(24, 0.3)])
     params = dataclasses.replace(CFG.planning, max_iterations=2000, max_attempts=3)
-    nav = Navigator((10.0, 10.0), 2.0, params, CFG.flight, np.random.default_rng(0))
+    nav = Navigator([(10.0, 10.0)], 2.0, params, *MOTION, np.random.default_rng(0))
     nav.update_map(blocked_from_circles(GEOMETRY, ring, 0.25))
     _, frames = fly(nav, np.array([2.0, 2.0]), 48 * 60)
     assert nav.state is NavState.UNREACHABLE and nav.attempts == 3
@@ -44,7 +46,7 @@ def test_an_enclosed_goal_is_reported_unreachable_after_bounded_attempts() -> No
 
 def test_a_trunk_appearing_on_the_path_makes_it_replan_around_it() -> None:
     empty = blocked_from_circles(GEOMETRY, np.zeros((0, 3)), 0.25)
-    nav = Navigator((18.0, 10.0), 2.0, CFG.planning, CFG.flight, np.random.default_rng(0))
+    nav = Navigator([(18.0, 10.0)], 2.0, CFG.planning, *MOTION, np.random.default_rng(0))
     nav.update_map(empty)
     trunk = np.array([[10.0, 10.0, 0.4]])
     late = blocked_from_circles(GEOMETRY, trunk, 0.25)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import msgpack
+import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
@@ -15,7 +16,11 @@ from common.messages import (
     AgentStatus,
     DroneState,
     EventKind,
+    MissionPhase,
+    MissionStatus,
     RotorCommand,
+    Task,
+    TaskKind,
     WorldEvent,
 )
 
@@ -39,9 +44,22 @@ MESSAGES = {
                           velocity=vec3, angular_velocity=vec3, failsafe=st.booleans()),
     RotorCommand: st.builds(RotorCommand, sender=ids, frame=frames,
                             rpm=st.tuples(*[st.floats(0, 1e5)] * 4)),
-    AgentStatus: st.builds(AgentStatus, sender=ids, frame=frames, sim_time=times,
-                           mode=st.sampled_from([m.value for m in AgentMode]), target=vec3,
-                           arrived=st.booleans(), detail=st.text(max_size=50)),
+    AgentStatus: st.integers(0, 50).flatmap(lambda progress: st.builds(
+        AgentStatus, sender=ids, frame=frames, sim_time=times,
+        mode=st.sampled_from([m.value for m in AgentMode]), target=vec3, arrived=st.booleans(),
+        detail=st.text(max_size=50), assignment=st.integers(0, 2**31), progress=st.just(progress),
+        skipped=st.lists(st.integers(0, max(progress - 1, 0)), max_size=progress,
+                         unique=True).map(tuple))),
+    Task: st.integers(0, 20).flatmap(lambda n: st.builds(
+        Task, sender=st.just("coordinator"), drone_id=ids, assignment=st.integers(1, 2**31),
+        kind=st.just(TaskKind.SCAN.value), altitude=st.floats(0.5, 100),
+        waypoints=st.just(np.linspace(0, 30, 2 * n).astype("<f4").tobytes()),
+        cells=st.just(np.arange(n, dtype="<u4").tobytes()))),
+    MissionStatus: st.integers(0, 100).flatmap(lambda total: st.builds(
+        MissionStatus, sender=st.just("coordinator"), sim_time=times,
+        phase=st.sampled_from([p.value for p in MissionPhase]), cells_total=st.just(total),
+        cells_scanned=st.integers(0, total // 2), cells_unreachable=st.integers(0, total // 2),
+        detail=st.text(max_size=50))),
     WorldEvent: st.builds(WorldEvent, sender=st.just("world"), frame=frames, sim_time=times,
                           kind=st.sampled_from([k.value for k in EventKind]), drone_id=ids,
                           detail=st.text(max_size=200)),

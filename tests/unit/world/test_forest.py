@@ -6,8 +6,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from common.config import ConfigError, ForestConfig, load_config
+from common.layout import BASE_XY
 from world.forest import generate_forest
-from world.layout import BASE_XY
 
 
 def forest(seed: int, cfg: ForestConfig | None = None):

@@ -1,0 +1,194 @@
+"""A task-driven flight: wait on the ground for the coordinator's task, take off to its altitude,
+fly through its waypoints (``agents.navigator``), then hold (scan) or land at the end (return).
+
+``TaskFlight.update`` is driven by sim time [s] and the measured position [m] and velocity [m/s]
+(world frame), like ``agents.flight.GotoFlight``; it returns the controller setpoint, or
+``None`` for motors off on the ground. A newer task replaces the current one at once.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from agents.control import Setpoint
+from agents.flight import touched_down
+from agents.navigator import Navigator, NavState
+from agents.occupancy import BlockedGrid
+from agents.trajectory import Leg
+from common.config import ControlConfig, FlightConfig, PlanningConfig
+from common.messages import AgentMode, Task, TaskKind, Vec3
+
+log = logging.getLogger(__name__)
+AIRBORNE_M = 0.1  # above its resting height a drone counts as flying when a task comes
+
+
+@dataclass
+class TaskFlight:
+    """One drone's flight through the tasks it is given, at ``speed`` [m/s] and ``accel``
+    [m/s^2] between waypoints."""
+
+    flight: FlightConfig
+    limits: ControlConfig
+    planning: PlanningConfig
+    speed: float
+    accel: float
+    rest_height: float  # body centre above the ground when resting [m]
+    rng: np.random.Generator
+    mode: AgentMode = AgentMode.IDLE
+    task: Task | None = None
+    navigator: Navigator | None = None
+    planning_ms: list[float] = field(default_factory=list)  # CPU time of every RRT* leg
+    totals: dict[str, int] = field(default_factory=lambda: {"legs": 0, "replans": 0,
+                                                            "skipped": 0})
+    _pending: Task | None = None
+    _grid: BlockedGrid | None = None
+    _leg: Leg | None = None
+    _leg_t0: float = 0.0
+    _hold: np.ndarray | None = None
+    _position: np.ndarray | None = None
+
+    @property
+    def assignment(self) -> int:
+        return self.task.assignment if self.task is not None else 0
+
+    @property
+    def progress(self) -> int:
+        """Waypoints of the task behind the drone (reached or given up)."""
+        return self.navigator.passed if self.navigator is not None else 0
+
+    @property
+    def skipped(self) -> tuple[int, ...]:
+        return tuple(k for k, _ in self.navigator.skipped) if self.navigator else ()
+
+    @property
+    def detail(self) -> str:
+        return self.navigator.reason if self.navigator is not None else ""
+
+    @property
+    def arrived(self) -> bool:
+        """The current task is done (a scan flown, a return landed)."""
+        nav = self.navigator
+        if self.task is None or self.task.kind in (TaskKind.HOLD, TaskKind.LAND):
+            return self.task is not None and self.mode in (AgentMode.HOLDING, AgentMode.LANDED)
+        if nav is None or nav.state not in (NavState.ARRIVED, NavState.UNREACHABLE):
+            return False
+        return self.task.kind == TaskKind.SCAN or self.mode is AgentMode.LANDED
+
+    @property
+    def target(self) -> Vec3:
+        if self.navigator is not None:
+            x, y = self.navigator.goal
+            return float(x), float(y), self.navigator.altitude
+        if self._position is not None:
+            return tuple(float(v) for v in self._position)  # type: ignore[return-value]
+        return 0.0, 0.0, 0.0
+
+    def planning_totals(self) -> dict[str, int]:
+        """Legs planned, replans and waypoints given up over every task so far."""
+        nav = self.navigator
+        now = {"legs": len(nav.plans), "replans": nav.replans,
+               "skipped": len(nav.skipped)} if nav else {}
+        return {k: v + now.get(k, 0) for k, v in self.totals.items()}
+
+    def update_map(self, grid: BlockedGrid) -> None:
+        self._grid = grid
+        if self.navigator is not None:
+            self.navigator.update_map(grid)
+
+    def assign(self, task: Task) -> bool:
+        """Take ``task`` on at the next update; False (ignored) if it is not newer."""
+        newest = self._pending or self.task
+        if newest is not None and task.assignment <= newest.assignment:
+            return False
+        self._pending = task
+        return True
+
+    def update(self, t: float, position: np.ndarray, velocity: np.ndarray,
+               dt: float) -> Setpoint | None:
+        self._position = np.asarray(position, float)
+        if self._pending is not None:
+            self._start(self._pending, t, position)
+            self._pending = None
+        if self.mode in (AgentMode.IDLE, AgentMode.LANDED):
+            return None
+        if self.mode is AgentMode.TAKEOFF:
+            assert self._leg is not None and self.task is not None
+            if t - self._leg_t0 < self._leg.duration:
+                return self._leg.at(t - self._leg_t0)
+            self._fly(self.task)
+        if self.mode is AgentMode.FLYING:
+            return self._navigate(t, position, dt)
+        if self.mode is AgentMode.LANDING:
+            assert self._leg is not None
+            if touched_down(float(position[2]), math.hypot(*velocity), self.rest_height,
+                            self.flight.landed_height_m):
+                self.mode = AgentMode.LANDED
+                return None
+            return self._leg.at(t - self._leg_t0)
+        assert self._hold is not None  # HOLDING
+        return Setpoint(self._hold.copy())
+
+    def _retire_navigator(self) -> None:
+        nav = self.navigator
+        if nav is not None:
+            self.totals["legs"] += len(nav.plans)
+            self.totals["replans"] += nav.replans
+            self.totals["skipped"] += len(nav.skipped)
+        self.navigator = None
+
+    def _start(self, task: Task, t: float, position: np.ndarray) -> None:
+        self._retire_navigator()
+        self.task = task
+        here = tuple(float(v) for v in position)
+        airborne = here[2] > self.rest_height + AIRBORNE_M and self.mode is not AgentMode.LANDED
+        log.info("task %d: %s of %d waypoints at %.1f m", task.assignment, task.kind,
+                 len(task.waypoint_array), task.altitude)
+        if task.kind == TaskKind.HOLD:
+            if airborne:
+                self._hover_at(np.array(here))
+        elif task.kind == TaskKind.LAND:
+            if airborne:
+                self._land(t, here)
+        elif airborne:
+            self._fly(task)
+        else:
+            top = (here[0], here[1], task.altitude)
+            climb = min(self.speed, self.limits.max_climb_mps)
+            self._leg, self._leg_t0 = Leg(here, top, climb, self.accel), t  # type: ignore[arg-type]
+            self.mode = AgentMode.TAKEOFF
+
+    def _fly(self, task: Task) -> None:
+        goals = [(float(x), float(y)) for x, y in task.waypoint_array]
+        self.navigator = Navigator(goals, task.altitude, self.planning, self.speed, self.accel,
+                                   self.flight.arrive_radius_m, self.rng,
+                                   planning_ms=self.planning_ms)
+        if self._grid is not None:
+            self.navigator.update_map(self._grid)
+        self.mode = AgentMode.FLYING
+
+    def _navigate(self, t: float, position: np.ndarray, dt: float) -> Setpoint:
+        nav = self.navigator
+        assert nav is not None and self.task is not None
+        sp = nav.step(position[:2], dt, lambda: t)
+        if nav.state in (NavState.ARRIVED, NavState.UNREACHABLE):
+            if nav.state is NavState.UNREACHABLE:
+                log.warning("task %d: nothing reachable: %s", self.task.assignment, nav.reason)
+            if self.task.kind == TaskKind.RETURN:
+                self._land(t, tuple(float(v) for v in position))  # type: ignore[arg-type]
+            else:
+                self._hover_at(sp.position)
+        return sp
+
+    def _hover_at(self, where: np.ndarray) -> None:
+        self._hold = np.asarray(where, float).copy()
+        self.mode = AgentMode.HOLDING
+
+    def _land(self, t: float, here: tuple[float, float, float]) -> None:
+        below = (here[0], here[1], self.rest_height - 0.05)
+        descent = min(self.speed, self.limits.max_descent_mps)
+        self._leg, self._leg_t0 = Leg(here, below, descent, self.accel), t
+        self.mode = AgentMode.LANDING

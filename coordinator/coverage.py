@@ -1,0 +1,129 @@
+"""The coverage grid: the area cut into cells sized to the person detector, and what is known of
+each (still to scan, scanned by whom and when, or unreachable and why). Pure numpy/scipy.
+
+Cells are a ``common.grid.GridGeometry`` of ``coverage.cell_m``: flat index = row * nx + column,
+cell (column, row) centred at ((column + 0.5) * cell_m, (row + 0.5) * cell_m) [m; world].
+Reachability is judged on the shared map inflated by the drone's size (unknown counts as free):
+a cell is reachable when free ground inside it connects to the base through free ground.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import IntEnum
+
+import networkx as nx
+import numpy as np
+from scipy import ndimage
+
+from common.config import MissionConfig
+from common.grid import GridGeometry
+
+CellId = tuple[int, int]  # (column, row), as the allocators use
+
+
+class CellStatus(IntEnum):
+    PENDING = 0
+    SCANNED = 1
+    UNREACHABLE = 2
+
+
+@dataclass
+class Coverage:
+    """The state of every coverage cell over ``geometry``."""
+
+    geometry: GridGeometry
+    status: np.ndarray = field(init=False)
+    reasons: dict[int, str] = field(default_factory=dict)  # unreachable cells: why
+    scanned_by: dict[int, str] = field(default_factory=dict)
+    scanned_at: dict[int, float] = field(default_factory=dict)  # sim time [s]
+
+    def __post_init__(self) -> None:
+        self.status = np.full(self.geometry.size, CellStatus.PENDING, np.uint8)
+
+    @classmethod
+    def for_mission(cls, cfg: MissionConfig) -> Coverage:
+        return cls(GridGeometry(cfg.forest.width_m, cfg.forest.height_m, cfg.coverage.cell_m))
+
+    @property
+    def total(self) -> int:
+        return self.geometry.size
+
+    def count(self, status: CellStatus) -> int:
+        return int(np.count_nonzero(self.status == status))
+
+    def pending(self) -> list[int]:
+        return [int(i) for i in np.flatnonzero(self.status == CellStatus.PENDING)]
+
+    @property
+    def done(self) -> bool:
+        """Every cell scanned or unreachable."""
+        return not (self.status == CellStatus.PENDING).any()
+
+    def cell_id(self, flat: int) -> CellId:
+        row, col = divmod(int(flat), self.geometry.nx)
+        return col, row
+
+    def flat(self, cell: CellId) -> int:
+        return cell[1] * self.geometry.nx + cell[0]
+
+    def centres(self, flats: list[int]) -> np.ndarray:
+        """Cell centres (rows x, y) [m; world]."""
+        return self.geometry.centers(np.asarray(flats, np.int64)).reshape(-1, 2)
+
+    def mark_scanned(self, flat: int, drone: str, t: float) -> bool:
+        """Record a scan of ``flat``; False if it was already scanned. A scan overrules an
+        earlier verdict of unreachable: the drone got there after all."""
+        if self.status[flat] == CellStatus.SCANNED:
+            return False
+        self.status[flat] = CellStatus.SCANNED
+        self.reasons.pop(flat, None)
+        self.scanned_by[flat], self.scanned_at[flat] = drone, t
+        return True
+
+    def mark_unreachable(self, flat: int, reason: str) -> bool:
+        """Give up a cell still pending; False if it is not pending."""
+        if self.status[flat] != CellStatus.PENDING:
+            return False
+        self.status[flat] = CellStatus.UNREACHABLE
+        self.reasons[flat] = reason
+        return True
+
+    def graph(self) -> nx.Graph:
+        """The 4-neighbour graph of the cells not found unreachable (node: (column, row))."""
+        g = nx.grid_2d_graph(self.geometry.nx, self.geometry.ny)
+        g.remove_nodes_from(self.cell_id(f) for f in self.reasons)
+        return g
+
+    def judge_reachability(self, fine: GridGeometry, blocked: np.ndarray,
+                           base_xy: tuple[float, float]) -> list[tuple[int, str]]:
+        """Mark pending cells that the inflated map (``blocked``, shape ``fine.shape``) shows
+        inside obstacles or cut off from the base; return them with the reason."""
+        verdicts = unreachable_cells(self.geometry, fine, blocked, base_xy)
+        return [(f, why) for f, why in verdicts.items() if self.mark_unreachable(f, why)]
+
+
+def unreachable_cells(cells: GridGeometry, fine: GridGeometry, blocked: np.ndarray,
+                      base_xy: tuple[float, float]) -> dict[int, str]:
+    """Coverage cells (flat index) with no free ground of ``blocked`` (a bool array over the
+    fine map ``fine``) in them, or none connected to the base's free ground, with the reason."""
+    free = ~np.asarray(blocked, bool).reshape(fine.shape)
+    labels, _ = ndimage.label(free)  # 4-connected components of free ground
+    ys, xs = np.nonzero(free)
+    if not len(xs):
+        return {f: "inside obstacles" for f in range(cells.size)}
+    points = np.column_stack([(xs + 0.5) * fine.resolution_m, (ys + 0.5) * fine.resolution_m])
+    nearest = int(np.argmin(np.hypot(points[:, 0] - base_xy[0], points[:, 1] - base_xy[1])))
+    base_label = labels[ys[nearest], xs[nearest]]
+    owner = cells.index_of(points)
+    inside = owner >= 0
+    free_count = np.bincount(owner[inside], minlength=cells.size)
+    joined = np.bincount(owner[inside], weights=labels[ys, xs][inside] == base_label,
+                         minlength=cells.size)
+    out = {}
+    for f in range(cells.size):
+        if free_count[f] == 0:
+            out[f] = "inside obstacles"
+        elif joined[f] == 0:
+            out[f] = "enclosed by obstacles: no free route from the base"
+    return out

@@ -1,0 +1,186 @@
+"""Dispatch: who scans which cells, in which order, at which altitude; progress from the agents'
+status; home and land at the end. Pure: ``Dispatcher`` turns statuses and the sim time into the
+tasks to send, and keeps the mission's phase.
+
+Every drone gets its whole tour ahead of time (so it flies through its cells without stopping),
+at an altitude of its own (``MissionConfig.altitude``). A task's ``assignment`` number grows
+with every new task of a drone; a status about an older assignment moves nothing.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from common.config import MissionConfig
+from common.messages import AgentMode, AgentStatus, MissionPhase, Task, TaskKind
+from coordinator.allocation import balanced_tours, bfs_multi_drones
+from coordinator.coverage import CellId, Coverage
+
+log = logging.getLogger(__name__)
+RESEND_S = 1.0  # sim s without an acknowledging status before a task is sent again
+
+
+@dataclass
+class Track:
+    """What the coordinator knows of one scout."""
+
+    drone_id: str
+    altitude: float  # m
+    home: tuple[float, float]  # m; world: where it took off, where it lands
+    assignment: int = 0
+    kind: TaskKind | None = None
+    tour: list[int] = field(default_factory=list)  # flat cells of the current scan task
+    progress: int = 0  # waypoints of the current task behind the drone
+    sent_at: float = -1e9  # sim time [s] the current task was last sent
+    acknowledged: bool = False
+    finished: bool = False  # the current task is done
+    mode: str = AgentMode.IDLE.value
+    cells_scanned: int = 0
+
+    @property
+    def remaining(self) -> list[int]:
+        return self.tour[self.progress:] if self.kind is TaskKind.SCAN else []
+
+
+def allocate(allocator: str, cells: list[CellId], starts: dict[str, tuple[float, float]],
+             grid: tuple[int, int], cell_m: float) -> dict[str, list[CellId]]:
+    """Tours of ``cells`` for the drones in ``starts`` by the named allocator. The paper's BFS
+    covers the whole ``grid`` (columns, rows) from cell (0, 0); cells not in ``cells`` are
+    dropped from its tours."""
+    if allocator == "bfs":
+        wanted = set(cells)
+        tours = bfs_multi_drones(grid, len(starts))
+        return {d: [c for c in tours[f"Drone {i + 1}"] if c in wanted]
+                for i, d in enumerate(starts)}
+    return balanced_tours(cells, starts, cell_m)
+
+
+class Dispatcher:
+    """Tasks for the scouts of ``cfg`` over ``coverage``; ``homes`` are their launch points."""
+
+    def __init__(self, cfg: MissionConfig, coverage: Coverage,
+                 homes: dict[str, tuple[float, float]]) -> None:
+        self.cfg = cfg
+        self.coverage = coverage
+        self.tracks = {d: Track(d, cfg.altitude(i), homes[d]) for i, d in enumerate(cfg.drone_ids)}
+        self.phase = MissionPhase.WAITING
+        self.detail = ""
+        self.coverage_time_s: float | None = None
+        self.tours: dict[str, list[list[int]]] = {d: [] for d in self.tracks}  # every scan task
+        self._outbox: list[Task] = []
+
+    def _send(self, track: Track, kind: TaskKind, t: float, cells: list[int] | None = None,
+              waypoints: np.ndarray | None = None) -> None:
+        track.assignment += 1
+        track.kind, track.progress = kind, 0
+        track.tour = list(cells or [])
+        track.sent_at, track.acknowledged, track.finished = t, False, False
+        if kind is TaskKind.SCAN:
+            waypoints = self.coverage.centres(track.tour)
+            self.tours[track.drone_id].append(list(track.tour))
+        pts = np.zeros((0, 2)) if waypoints is None else np.asarray(waypoints).reshape(-1, 2)
+        self._outbox.append(self._task(track, pts))
+
+    def _task(self, track: Track, points: np.ndarray) -> Task:
+        assert track.kind is not None
+        return Task("coordinator", track.drone_id, track.assignment, track.kind.value,
+                    track.altitude, points.astype("<f4").tobytes(),
+                    np.asarray(track.tour, "<u4").tobytes())
+
+    def take_outbox(self) -> list[Task]:
+        out, self._outbox = self._outbox, []
+        return out
+
+    def start(self, t: float, drones: list[str]) -> None:
+        """Split every pending cell among ``drones`` (the scouts present) and send the tours."""
+        cov = self.coverage
+        starts = {d: self.tracks[d].home for d in drones}
+        tours = allocate(self.cfg.coverage.allocator, [cov.cell_id(f) for f in cov.pending()],
+                         starts, (cov.geometry.nx, cov.geometry.ny), self.cfg.coverage.cell_m)
+        self.phase = MissionPhase.SCANNING
+        for d, tour in tours.items():
+            self._send(self.tracks[d], TaskKind.SCAN, t, [cov.flat(c) for c in tour])
+        log.info("allocation (%s): %s", self.cfg.coverage.allocator,
+                 {d: len(v) for d, v in tours.items()})
+        self._after_progress(t)
+
+    def on_status(self, status: AgentStatus, t: float) -> None:
+        """Progress of one drone; may finish its task and send its next one."""
+        track = self.tracks.get(status.sender)
+        if track is None:
+            return
+        track.mode = status.mode
+        if status.assignment != track.assignment or track.kind is None:
+            return
+        track.acknowledged = True
+        if track.kind is TaskKind.SCAN:
+            skipped = set(status.skipped)
+            for i in range(track.progress, min(status.progress, len(track.tour))):
+                cell = track.tour[i]
+                if i in skipped:
+                    why = status.detail or "the drone could not get there"
+                    if self.coverage.mark_unreachable(cell, why):
+                        log.info("cell %s unreachable for %s: %s",
+                                 self.coverage.cell_id(cell), track.drone_id, why)
+                elif self.coverage.mark_scanned(cell, track.drone_id, status.sim_time):
+                    track.cells_scanned += 1
+            track.progress = max(track.progress, min(status.progress, len(track.tour)))
+        track.finished = status.arrived
+        self._after_progress(t)
+
+    def drop_unreachable(self, t: float) -> None:
+        """Cells found unreachable that are still on a tour: send that tour again without them."""
+        for track in self.tracks.values():
+            left = track.remaining
+            keep = [c for c in left if self.coverage.status[c] == 0]
+            if keep != left and not track.finished:
+                self._send(track, TaskKind.SCAN, t, keep)
+        self._after_progress(t)
+
+    def tick(self, t: float) -> None:
+        """Send again what was not acknowledged; end the mission at the time limit."""
+        for track in self.tracks.values():
+            if track.kind is not None and not track.acknowledged and t - track.sent_at > RESEND_S:
+                track.sent_at = t
+                pts = (self.coverage.centres(track.tour) if track.kind is TaskKind.SCAN
+                       else np.array([track.home]) if track.kind is TaskKind.RETURN
+                       else np.zeros((0, 2)))
+                self._outbox.append(self._task(track, pts))
+        if not self.phase.final and t > self.cfg.coverage.time_limit_s:
+            left = self.coverage.count(0)
+            self._finish(MissionPhase.INCOMPLETE,
+                         f"time limit {self.cfg.coverage.time_limit_s:g} s reached with {left} "
+                         "cells not scanned")
+
+    def _after_progress(self, t: float) -> None:
+        if self.phase not in (MissionPhase.SCANNING, MissionPhase.RETURNING):
+            return
+        if self.coverage.done and self.coverage_time_s is None:
+            self.coverage_time_s = t
+            self.phase = MissionPhase.RETURNING
+            log.info("every reachable cell scanned at %.1f s", t)
+        for track in self.tracks.values():
+            idle = track.kind is TaskKind.SCAN and (track.finished or not track.remaining)
+            if not idle:
+                continue
+            unowned = [] if self.coverage.done else self._unowned()
+            if unowned:
+                self._send(track, TaskKind.SCAN, t, unowned)
+            else:
+                self._send(track, TaskKind.RETURN, t, waypoints=np.array([track.home]))
+        home = all(tr.kind is TaskKind.RETURN and tr.finished for tr in self.tracks.values()
+                   if tr.kind is not None)
+        if self.coverage.done and home:
+            self._finish(MissionPhase.COMPLETE, "every reachable cell scanned, drones home")
+
+    def _unowned(self) -> list[int]:
+        """Pending cells on no drone's remaining tour."""
+        owned = {c for tr in self.tracks.values() for c in tr.remaining}
+        return [c for c in self.coverage.pending() if c not in owned]
+
+    def _finish(self, phase: MissionPhase, detail: str) -> None:
+        self.phase, self.detail = phase, detail
+        log.info("mission %s: %s", phase.value, detail)
