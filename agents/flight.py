@@ -43,6 +43,7 @@ class GotoFlight:
     unreachable: str = ""  # why, if the target could not be reached
     navigator: Navigator | None = None
     _grid: BlockedGrid | None = None
+    _plan_grid: BlockedGrid | None = None
     _leg: Leg | None = None
     _leg_t0: float = 0.0
     _near_since: float | None = None
@@ -54,11 +55,11 @@ class GotoFlight:
     def _begin(self, leg: Leg, mode: AgentMode, t: float) -> None:
         self._leg, self._leg_t0, self.mode = leg, t, mode
 
-    def update_map(self, grid: BlockedGrid) -> None:
-        """The inflated map changed (the navigator checks its path against it)."""
-        self._grid = grid
+    def update_map(self, grid: BlockedGrid, plan_grid: BlockedGrid | None = None) -> None:
+        """The inflated map changed: ``grid`` to check paths on, ``plan_grid`` to plan on."""
+        self._grid, self._plan_grid = grid, plan_grid
         if self.navigator is not None:
-            self.navigator.update_map(grid)
+            self.navigator.update_map(grid, plan_grid)
 
     def update(self, t: float, position: np.ndarray, velocity: np.ndarray,
                dt: float = 0.0) -> Setpoint | None:
@@ -81,7 +82,7 @@ class GotoFlight:
                                            self.planning, f.cruise_speed_mps, f.cruise_accel_mps2,
                                            f.arrive_radius_m, self.rng or np.random.default_rng())
                 if self._grid is not None:
-                    self.navigator.update_map(self._grid)
+                    self.navigator.update_map(self._grid, self._plan_grid)
         elif self.mode is AgentMode.FLYING and self.navigator is not None:
             return self._navigate(t, position, dt)
         elif self.mode is AgentMode.FLYING and elapsed >= leg.duration:

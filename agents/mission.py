@@ -38,6 +38,7 @@ class TaskFlight:
     accel: float
     rest_height: float  # body centre above the ground when resting [m]
     rng: np.random.Generator
+    pass_radius: float = 0.0  # a scan waypoint counts as reached this near [m]
     mode: AgentMode = AgentMode.IDLE
     task: Task | None = None
     navigator: Navigator | None = None
@@ -46,6 +47,7 @@ class TaskFlight:
                                                             "skipped": 0})
     _pending: Task | None = None
     _grid: BlockedGrid | None = None
+    _plan_grid: BlockedGrid | None = None
     _leg: Leg | None = None
     _leg_t0: float = 0.0
     _hold: np.ndarray | None = None
@@ -94,10 +96,11 @@ class TaskFlight:
                "skipped": len(nav.skipped)} if nav else {}
         return {k: v + now.get(k, 0) for k, v in self.totals.items()}
 
-    def update_map(self, grid: BlockedGrid) -> None:
-        self._grid = grid
+    def update_map(self, grid: BlockedGrid, plan_grid: BlockedGrid | None = None) -> None:
+        """The inflated map changed: ``grid`` to check paths on, ``plan_grid`` to plan on."""
+        self._grid, self._plan_grid = grid, plan_grid
         if self.navigator is not None:
-            self.navigator.update_map(grid)
+            self.navigator.update_map(grid, plan_grid)
 
     def assign(self, task: Task) -> bool:
         """Take ``task`` on at the next update; False (ignored) if it is not newer."""
@@ -163,11 +166,12 @@ class TaskFlight:
 
     def _fly(self, task: Task) -> None:
         goals = [(float(x), float(y)) for x, y in task.waypoint_array]
+        passing = self.pass_radius if task.kind == TaskKind.SCAN else 0.0
         self.navigator = Navigator(goals, task.altitude, self.planning, self.speed, self.accel,
-                                   self.flight.arrive_radius_m, self.rng,
+                                   self.flight.arrive_radius_m, self.rng, passing,
                                    planning_ms=self.planning_ms)
         if self._grid is not None:
-            self.navigator.update_map(self._grid)
+            self.navigator.update_map(self._grid, self._plan_grid)
         self.mode = AgentMode.FLYING
 
     def _navigate(self, t: float, position: np.ndarray, dt: float) -> Setpoint:

@@ -29,6 +29,7 @@ log = logging.getLogger(__name__)
 START_ESCAPE_M = 1.0  # a drone inside an inflated obstacle first moves to free ground this near
 JOIN_MARGIN_M = 0.5  # beyond the braking distance: where a new path may leave the old one
 PLAN_AHEAD_M = 12.0  # a planning job stops adding legs once the path is this long
+STRAIGHT_TRIES = 12  # points per ring tried around a goal for a straight leg to it
 EXTEND_BELOW_M = 6.0  # path left [m] below which the next legs are planned on the move
 
 
@@ -62,7 +63,10 @@ class _Legs:
 @dataclass
 class Navigator:
     """Flies through ``goals`` (x, y) [m; world] in order at ``altitude`` [m], at ``speed``
-    [m/s] and ``accel`` [m/s^2], arriving within ``arrive_radius`` [m] of the last one."""
+    [m/s] and ``accel`` [m/s^2]. With a ``pass_radius`` [m], a leg may end up to that far from
+    its goal when that makes it straight, and the goal counts as reached that near (so within
+    twice the radius of the goal itself); the flight ends within ``arrive_radius`` of the end
+    of the path."""
 
     goals: Sequence[Point]
     altitude: float
@@ -71,6 +75,7 @@ class Navigator:
     accel: float
     arrive_radius: float
     rng: np.random.Generator
+    pass_radius: float = 0.0  # 0: the arrival radius
     state: NavState = NavState.PLANNING
     reason: str = ""  # why the last goal given up was
     passed: int = 0  # goals behind the drone, reached or given up
@@ -80,7 +85,8 @@ class Navigator:
     replans: int = 0
     plans: list[Plan] = field(default_factory=list)
     planning_ms: list[float] = field(default_factory=list)  # CPU time of each RRT* leg
-    _grid: BlockedGrid | None = None
+    _grid: BlockedGrid | None = None  # what paths are checked against
+    _plan_grid: BlockedGrid | None = None  # what paths are planned on: a little more inflated
     _job: Generator[None, None, _Legs] | None = None
     _job_join: int | None = None  # the job continues the path from this vertex (else anew)
     _job_start: Point = (0.0, 0.0)
@@ -103,12 +109,15 @@ class Navigator:
         x, y = self._follower.goal
         return float(x), float(y)
 
-    def update_map(self, grid: BlockedGrid) -> None:
+    def update_map(self, grid: BlockedGrid, plan_grid: BlockedGrid | None = None) -> None:
         """A new inflated map: replan if the rest of the path now runs through an obstacle.
         Far enough ahead that the drone could still turn before it (``join_distance`` plus a
         margin along the path), the drone keeps following the old path while the new one is
-        planned from a point ahead; closer, it holds still until it is."""
+        planned from a point ahead; closer, it holds still until it is. New paths are planned
+        on ``plan_grid`` (default ``grid``), inflated a little more than the check, so that a
+        trunk's outline growing as more of it is seen does not block every fresh path."""
         self._grid = grid
+        self._plan_grid = plan_grid or grid
         f = self._follower
         if self.state is not NavState.FOLLOWING or f is None:
             return
@@ -147,9 +156,10 @@ class Navigator:
     def _pass_goals(self, xy: np.ndarray) -> None:
         f = self._follower
         assert f is not None
+        reach = max(self.pass_radius, self.arrive_radius)
         while self._marks:
             m = self._marks[0]
-            if f.target <= m.row and math.dist(xy, f.path[m.row]) > self.arrive_radius:
+            if f.target <= m.row and math.dist(xy, f.path[m.row]) > reach:
                 break
             self._marks.pop(0)
             self.passed += 1
@@ -157,7 +167,7 @@ class Navigator:
                 self.skipped.append((m.goal, m.reason))
             else:
                 self.reached += 1
-        if self.passed == len(self.goals) and math.dist(xy, f.goal) <= self.arrive_radius:
+        if self.passed == len(self.goals) and math.dist(xy, f.goal) <= reach:
             self.state = NavState.ARRIVED
 
     def _advance_job(self, xy: np.ndarray, clock) -> None:
@@ -195,7 +205,7 @@ class Navigator:
     def _start_job(self, xy, clock, join: int | None = None) -> None:
         """Plan anew from the drone (``join`` None: it holds meanwhile), or on the move from
         vertex ``join`` of the current path, keeping the path up to there."""
-        grid = self._grid
+        grid = self._plan_grid
         assert grid is not None
         if join is None:
             start = nearest_free(grid, float(xy[0]), float(xy[1]), START_ESCAPE_M)
@@ -204,6 +214,9 @@ class Navigator:
             f = self._follower
             assert f is not None
             start = (float(f.path[join][0]), float(f.path[join][1]))
+            if grid.blocked(*start):  # the map grew around the join: plan anew from the drone
+                self._start_job(xy, clock)
+                return
             later = [m.goal for m in self._marks if m.row > join]
             first = later[0] if later else self._planned
         if start is None:
@@ -232,6 +245,8 @@ class Navigator:
         k = first
         while k < len(self.goals) and length < PLAN_AHEAD_M:
             goal = nearest_free(grid, *self.goals[k], p.goal_shift_m)
+            if goal is not None and not grid.segment_free(*cur, *goal):
+                goal = self._straight_goal(grid, cur, self.goals[k]) or goal
             leg = None
             why = (f"the goal is inside obstacles with no free ground within {p.goal_shift_m} m"
                    if goal is None else "")
@@ -268,6 +283,19 @@ class Navigator:
                 cur = leg[-1]
             k += 1
         return _Legs(path, marks, k)
+
+    def _straight_goal(self, grid: BlockedGrid, cur: Point, goal: Point) -> Point | None:
+        """A point within ``pass_radius`` of ``goal`` that ``cur`` sees in a straight line
+        (the nearest such of a few rings around it), or None."""
+        for r in (0.5 * self.pass_radius, self.pass_radius):
+            if r <= 0:
+                continue
+            angles = np.arange(STRAIGHT_TRIES) * (2 * math.pi / STRAIGHT_TRIES)
+            for a in angles:
+                x, y = goal[0] + r * math.cos(a), goal[1] + r * math.sin(a)
+                if not grid.blocked(x, y) and grid.segment_free(*cur, x, y):
+                    return x, y
+        return None
 
     def _timed(self, job: Generator[None, None, Plan | None]
                ) -> Generator[None, None, Plan | None]:

@@ -19,7 +19,7 @@ import numpy as np
 from agents.control import Kinematics, PidState, control_step
 from agents.flight import GotoFlight
 from agents.mission import TaskFlight
-from agents.occupancy import blocked_from_map
+from agents.occupancy import blocked_grids
 from agents.replica import MapReplica
 from common.bus import Bus
 from common.config import MissionConfig
@@ -74,8 +74,10 @@ class AgentNode:
         if target is not None:
             self.flight = GotoFlight(target, cfg.flight, cfg.control, rest, cfg.planning, rng)
         else:
+            altitude = cfg.altitude(cfg.drone_ids.index(drone_id))
             self.flight = TaskFlight(cfg.flight, cfg.control, cfg.planning, cfg.coverage.speed_mps,
-                                     cfg.coverage.accel_mps2, rest, rng)
+                                     cfg.coverage.accel_mps2, rest, rng,
+                                     0.4 * cfg.pass_radius(altitude))
         self.phase = MissionPhase.WAITING
         self._reported: tuple = ()  # (assignment, progress) of the last status sent
         self.pid = PidState()
@@ -110,8 +112,10 @@ class AgentNode:
         if self._map_dirty and state.sim_time >= self._next_inflate:
             self._map_dirty = False
             self._next_inflate = state.sim_time + INFLATE_EVERY_S
-            self.flight.update_map(blocked_from_map(self.map.geometry, self.map.states,
-                                                    self.cfg.planning.inflation_m))
+            inflation = self.cfg.planning.inflation_m
+            check, plan = blocked_grids(self.map.geometry, self.map.states,
+                                        (inflation, inflation + self.cfg.planning.slack_m))
+            self.flight.update_map(check, plan)
         before = self.flight.mode
         sp = self.flight.update(state.sim_time, kin.position, kin.velocity, self.dt)
         if self.flight.mode is not before:
@@ -245,6 +249,10 @@ class AgentNode:
         heard = time.monotonic()
         while not stop.is_set():
             state = self.next_state(0.1)
+            if isinstance(self.flight, TaskFlight) and self.phase.final:
+                log.info("%s: mission %s, mode %s", self.drone_id, self.phase.value,
+                         self.flight.mode.value)
+                return Outcome.MISSION_OVER
             if state is None:
                 quiet = time.monotonic() - heard
                 if quiet > (first_wait if self.last_frame < 0 else self.cfg.flight.world_timeout_s):
@@ -254,10 +262,6 @@ class AgentNode:
             heard = time.monotonic()
             self.step(state)
             if isinstance(self.flight, TaskFlight):
-                if self.phase.final:
-                    log.info("%s: mission %s, mode %s", self.drone_id, self.phase.value,
-                             self.flight.mode.value)
-                    return Outcome.MISSION_OVER
                 continue
             if self.flight.done and self.flight.arrived:
                 return Outcome.ARRIVED

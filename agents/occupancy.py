@@ -109,11 +109,19 @@ def _grid(geometry: GridGeometry, blocked: np.ndarray) -> BlockedGrid:
 def blocked_from_map(geometry: GridGeometry, states: np.ndarray,
                      inflation_m: float) -> BlockedGrid:
     """Blocked cells of a map of ``Cell`` states (unknown counts as free)."""
+    return blocked_grids(geometry, states, (inflation_m,))[0]
+
+
+def blocked_grids(geometry: GridGeometry, states: np.ndarray,
+                  inflations_m: tuple[float, ...]) -> list[BlockedGrid]:
+    """``blocked_from_map`` for several inflations [m] at the cost of one distance transform
+    of the map (plus one per grid for its clearance steps)."""
     occupied = np.asarray(states).reshape(geometry.shape) == Cell.OCCUPIED
     if not occupied.any():
-        return _grid(geometry, occupied)
+        return [_grid(geometry, occupied) for _ in inflations_m]
     distance = distance_transform_edt(~occupied) * geometry.resolution_m
-    return _grid(geometry, distance <= inflation_m + MARGIN_CELLS * geometry.resolution_m)
+    margin = MARGIN_CELLS * geometry.resolution_m
+    return [_grid(geometry, distance <= inflation + margin) for inflation in inflations_m]
 
 
 def blocked_from_circles(geometry: GridGeometry, circles: np.ndarray,

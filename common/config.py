@@ -161,6 +161,7 @@ class PlanningConfig:
     """RRT* on the inflated map, and how the path is followed."""
 
     inflation_m: float = _num(0.25, 0.0, 10.0)  # drone radius (0.15 m with rotors) + margin
+    slack_m: float = _num(0.1, 0.0, 10.0)  # paths are planned this much further out than checked
     step_m: float = _num(3.0, 0.05, 100.0)  # steering radius
     goal_bias: float = _num(0.05, 0.0, 1.0)
     goal_check_every: int = _num(10, 1, 1_000_000)  # iterations between goal connections
@@ -186,7 +187,7 @@ class CoverageConfig:
     person detector must see the whole cell (checked in ``MissionConfig``)."""
 
     cell_m: float = _num(3.0, 0.5, 100.0)  # side of a coverage cell
-    altitude_m: float = _num(2.5, 0.3, 100.0)  # the lowest scout's altitude
+    altitude_m: float = _num(3.0, 0.3, 100.0)  # the lowest scout's altitude
     altitude_step_m: float = _num(0.5, 0.1, 10.0)  # between the scouts' altitudes
     speed_mps: float = _num(2.0, 0.05, 20.0)  # cruise speed while scanning
     accel_mps2: float = _num(2.0, 0.05, 20.0)
@@ -225,6 +226,13 @@ class MissionConfig:
     def altitude(self, index: int) -> float:
         """Scan altitude [m] of scout ``index`` (0-based): unique per drone."""
         return self.coverage.altitude_m + index * self.coverage.altitude_step_m
+
+    def pass_radius(self, altitude: float) -> float:
+        """How near [m] a scout at ``altitude`` must pass a cell's centre for its detector to
+        see the whole cell: footprint radius minus half the cell's diagonal, at most 1 m."""
+        half = math.radians(self.sensors.detector_half_angle_deg)
+        footprint = min(altitude * math.tan(half), self.sensors.detector_range_m)
+        return max(0.0, min(1.0, footprint - self.coverage.cell_m / math.sqrt(2)))
 
     @property
     def drone_ids(self) -> tuple[str, ...]:

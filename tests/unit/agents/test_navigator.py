@@ -55,3 +55,44 @@ def test_a_trunk_appearing_on_the_path_makes_it_replan_around_it() -> None:
     assert nav.state is NavState.ARRIVED and np.linalg.norm(xy - [18.0, 10.0]) < 0.2
     path = nav.plans[-1].path
     assert all(late.segment_free(*a, *b) for a, b in zip(path, path[1:]))
+
+
+def test_a_tour_flies_through_its_goals_without_stopping_at_each() -> None:
+    goals = [(4.0, 10.0), (8.0, 10.0), (12.0, 10.0), (12.0, 14.0), (8.0, 14.0)]
+    nav = Navigator(goals, 3.0, CFG.planning, 2.0, 2.0, 0.1, np.random.default_rng(0),
+                    pass_radius=0.3)
+    nav.update_map(blocked_from_circles(GEOMETRY, np.zeros((0, 3)), 0.25))
+    xy, t, speeds = np.array([2.0, 10.0]), [0.0], {}
+    for _ in range(48 * 40):
+        sp = nav.step(xy, 1 / 48, lambda: t[0])
+        xy = xy + sp.velocity[:2] / 48
+        t[0] += 1 / 48
+        speeds.setdefault(nav.passed, float(np.hypot(*sp.velocity[:2])))
+        if nav.state is NavState.ARRIVED:
+            break
+    assert nav.state is NavState.ARRIVED and nav.reached == 5 and nav.skipped == []
+    assert speeds[1] > 1.5 and speeds[2] > 1.5  # straight on through goals 0 and 1
+    assert np.linalg.norm(xy - goals[-1]) < 0.3
+
+
+def test_an_unreachable_goal_inside_a_tour_is_skipped_with_its_reason() -> None:
+    angles = np.linspace(0, 2 * np.pi, 24, endpoint=False)
+    ring = np.column_stack([10 + 2.0 * np.cos(angles), 10 + 2.0 * np.sin(angles),
+                            np.full(24, 0.3)])
+    params = dataclasses.replace(CFG.planning, max_iterations=2000, max_attempts=2)
+    goals = [(4.0, 4.0), (10.0, 10.0), (16.0, 4.0)]
+    nav = Navigator(goals, 2.0, params, *MOTION, np.random.default_rng(1))
+    nav.update_map(blocked_from_circles(GEOMETRY, ring, 0.25))
+    fly(nav, np.array([2.0, 2.0]), 48 * 90)
+    assert nav.state is NavState.ARRIVED and nav.passed == 3 and nav.reached == 2
+    assert [k for k, _ in nav.skipped] == [1] and "no path" in nav.skipped[0][1]
+
+
+def test_a_long_tour_is_planned_ahead_in_pieces_and_extended_on_the_move() -> None:
+    goals = [(2.0 + 3 * k, 3.0 if k % 2 else 17.0) for k in range(6)]  # ~90 m of zig-zag
+    nav = Navigator(goals, 3.0, CFG.planning, 2.0, 2.0, 0.1, np.random.default_rng(0))
+    nav.update_map(blocked_from_circles(GEOMETRY, np.zeros((0, 3)), 0.25))
+    nav.step(np.array([2.0, 2.0]), 1 / 48, lambda: 0.0)
+    assert nav._planned < len(goals)  # not everything at once
+    fly(nav, np.array([2.0, 2.0]), 48 * 120)
+    assert nav.state is NavState.ARRIVED and nav.reached == len(goals)

@@ -1,0 +1,105 @@
+"""Dispatch: tours for every scout, progress from status, home and land, the mission's end."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from common.config import load_config
+from common.messages import AgentMode, AgentStatus, MissionPhase, Task, TaskKind
+from coordinator.coverage import CellStatus, Coverage
+from coordinator.dispatch import RESEND_S, Dispatcher
+
+HOMES = {"d1": (1.0, 1.0), "d2": (1.6, 1.0), "d3": (1.0, 1.6)}
+
+
+def make(allocator: str = "balanced", **overrides) -> Dispatcher:
+    cfg = load_config(overrides={"drones": 3, "forest.width_m": 15.0, "forest.height_m": 15.0,
+                                 "coverage.allocator": allocator, **overrides})
+    return Dispatcher(cfg, Coverage.for_mission(cfg), HOMES)
+
+
+def status(task: Task, progress: int, arrived: bool = False, skipped: tuple[int, ...] = (),
+           t: float = 1.0, mode: str = AgentMode.FLYING.value, detail: str = "") -> AgentStatus:
+    return AgentStatus(task.drone_id, int(t * 48), t, mode, (0.0, 0.0, 3.0), arrived, detail,
+                       task.assignment, progress, skipped)
+
+
+def started(allocator: str = "balanced") -> tuple[Dispatcher, dict[str, Task]]:
+    d = make(allocator)
+    d.start(0.0, ["d1", "d2", "d3"])
+    return d, {t.drone_id: t for t in d.take_outbox()}
+
+
+@pytest.mark.parametrize("allocator", ["balanced", "bfs"])
+def test_every_cell_goes_to_exactly_one_scout_each_at_its_own_altitude(allocator: str) -> None:
+    d, tasks = started(allocator)
+    assert d.phase is MissionPhase.SCANNING and set(tasks) == {"d1", "d2", "d3"}
+    cells = np.concatenate([t.cell_array for t in tasks.values()])
+    assert sorted(cells.tolist()) == list(range(25))  # 5 x 5 cells, each once
+    assert len({t.altitude for t in tasks.values()}) == 3
+    for t in tasks.values():
+        assert t.kind == TaskKind.SCAN and t.assignment == 1
+        assert np.allclose(t.waypoint_array, d.coverage.centres(t.cell_array.tolist()))
+
+
+def test_progress_marks_cells_scanned_and_skipped_ones_unreachable() -> None:
+    d, tasks = started()
+    t = tasks["d1"]
+    d.on_status(status(t, 3, skipped=(1,), detail="no path"), 5.0)
+    cells = t.cell_array.tolist()
+    assert d.coverage.status[cells[0]] == CellStatus.SCANNED
+    assert d.coverage.status[cells[1]] == CellStatus.UNREACHABLE
+    assert d.coverage.reasons[cells[1]] == "no path"
+    assert d.tracks["d1"].cells_scanned == 2
+
+
+def test_a_status_about_an_older_task_moves_nothing() -> None:
+    d, tasks = started()
+    old = tasks["d1"]
+    d.drop_unreachable(0.0)  # nothing changed: no new task
+    assert d.take_outbox() == []
+    stale = AgentStatus("d1", 48, 1.0, "flying", (0.0, 0.0, 3.0), False, "", 0, 5, ())
+    d.on_status(stale, 1.0)
+    assert d.coverage.count(CellStatus.SCANNED) == 0 and d.tracks["d1"].assignment == 1
+    d.tick(1.0 + RESEND_S + 0.1)  # never acknowledged: sent again, same assignment
+    again = d.take_outbox()
+    assert {t.drone_id for t in again} == {"d1", "d2", "d3"} and again[0].assignment == 1
+    d.on_status(status(old, 0), 3.0)
+    d.tick(3.0 + 2 * RESEND_S)
+    assert "d1" not in {t.drone_id for t in d.take_outbox()}
+
+
+def test_a_scout_done_with_its_tour_is_sent_home_and_the_mission_completes_when_all_land(
+        ) -> None:
+    d, tasks = started()
+    for i, (drone, t) in enumerate(tasks.items()):
+        d.on_status(status(t, len(t.cell_array), arrived=True, t=10.0 + i), 10.0 + i)
+        home = d.take_outbox()
+        assert [h.kind for h in home] == [TaskKind.RETURN] and home[0].assignment == 2
+        assert np.allclose(home[0].waypoint_array, [HOMES[drone]])
+    assert d.coverage.done and d.coverage_time_s == 12.0
+    assert d.phase is MissionPhase.RETURNING
+    returns = {tr.drone_id: tr for tr in d.tracks.values()}
+    for drone, tr in returns.items():
+        task = Task("coordinator", drone, tr.assignment, TaskKind.RETURN.value, tr.altitude,
+                    np.array([HOMES[drone]], "<f4").tobytes(), b"")
+        assert d.phase is not MissionPhase.COMPLETE
+        d.on_status(status(task, 1, arrived=True, mode=AgentMode.LANDED.value, t=30.0), 30.0)
+    assert d.phase is MissionPhase.COMPLETE
+
+
+def test_cells_found_unreachable_are_dropped_from_the_tours() -> None:
+    d, tasks = started()
+    cells = tasks["d2"].cell_array.tolist()
+    d.coverage.mark_unreachable(cells[-1], "enclosed by obstacles")
+    d.drop_unreachable(2.0)
+    (new,) = d.take_outbox()
+    assert new.drone_id == "d2" and new.assignment == 2
+    assert new.cell_array.tolist() == cells[:-1]
+
+
+def test_the_time_limit_ends_the_mission_incomplete() -> None:
+    d, _ = started()
+    d.tick(d.cfg.coverage.time_limit_s + 1)
+    assert d.phase is MissionPhase.INCOMPLETE and "25 cells" in d.detail
