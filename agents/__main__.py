@@ -58,8 +58,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     def check(cfg: MissionConfig) -> None:
-        if not valid_name(args.id) or args.id not in cfg.drone_ids:
-            raise ConfigError(f"--id: {args.id!r} is not one of {', '.join(cfg.drone_ids)}")
+        if not valid_name(args.id) or args.id not in cfg.all_drone_ids:
+            raise ConfigError(f"--id: {args.id!r} is not one of {', '.join(cfg.all_drone_ids)}")
         if args.goto is not None:
             check_target(cfg, args.goto)
 

@@ -19,7 +19,7 @@ from agents.flight import touched_down
 from agents.navigator import Navigator, NavState
 from agents.occupancy import BlockedGrid
 from agents.trajectory import Leg
-from common.config import ControlConfig, FlightConfig, PlanningConfig
+from common.config import ControlConfig, FlightConfig, PlanningConfig, RescueConfig
 from common.messages import AgentMode, Task, TaskKind, Vec3
 
 log = logging.getLogger(__name__)
@@ -39,7 +39,10 @@ class TaskFlight:
     rest_height: float  # body centre above the ground when resting [m]
     rng: np.random.Generator
     pass_radius: float = 0.0  # a scan waypoint counts as reached this near [m]
+    rescue: RescueConfig | None = None  # how to deliver relief (None: defaults)
     mode: AgentMode = AgentMode.IDLE
+    drop_pending: bool = False  # release the package now (the node sends it, then clears)
+    rescues: list[dict] = field(default_factory=list)  # per rescue task: target, plan, outcome
     task: Task | None = None
     navigator: Navigator | None = None
     planning_ms: list[float] = field(default_factory=list)  # CPU time of every RRT* leg
@@ -72,10 +75,13 @@ class TaskFlight:
 
     @property
     def arrived(self) -> bool:
-        """The current task is done (a scan flown, a return landed)."""
+        """The current task is done (a scan flown, relief dropped, a return landed)."""
         nav = self.navigator
         if self.task is None or self.task.kind in (TaskKind.HOLD, TaskKind.LAND):
             return self.task is not None and self.mode in (AgentMode.HOLDING, AgentMode.LANDED)
+        if self.task.kind == TaskKind.RESCUE:
+            return bool(self.rescues) and self.rescues[-1]["assignment"] == self.assignment \
+                and self.rescues[-1]["delivered_at_s"] is not None
         if nav is None or nav.state not in (NavState.ARRIVED, NavState.UNREACHABLE):
             return False
         return self.task.kind == TaskKind.SCAN or self.mode is AgentMode.LANDED
@@ -125,6 +131,8 @@ class TaskFlight:
             self._fly(self.task)
         if self.mode is AgentMode.FLYING:
             return self._navigate(t, position, dt)
+        if self.mode is AgentMode.DELIVERING:
+            return self._deliver(t, position)
         if self.mode is AgentMode.LANDING:
             assert self._leg is not None
             if touched_down(float(position[2]), math.hypot(*velocity), self.rest_height,
@@ -167,9 +175,14 @@ class TaskFlight:
     def _fly(self, task: Task) -> None:
         goals = [(float(x), float(y)) for x, y in task.waypoint_array]
         passing = self.pass_radius if task.kind == TaskKind.SCAN else 0.0
+        rescue = task.kind == TaskKind.RESCUE
+        arrive = self._rescue.arrive_radius_m if rescue else self.flight.arrive_radius_m
         self.navigator = Navigator(goals, task.altitude, self.planning, self.speed, self.accel,
-                                   self.flight.arrive_radius_m, self.rng, passing,
+                                   arrive, self.rng, passing, any_angle=rescue,
                                    planning_ms=self.planning_ms)
+        if rescue:
+            self.rescues.append({"assignment": task.assignment, "target": list(goals[0]),
+                                 "planned_m": None, "delivered_at_s": None, "reason": ""})
         if self._grid is not None:
             self.navigator.update_map(self._grid, self._plan_grid)
         self.mode = AgentMode.FLYING
@@ -178,14 +191,40 @@ class TaskFlight:
         nav = self.navigator
         assert nav is not None and self.task is not None
         sp = nav.step(position[:2], dt, lambda: t)
+        if self.task.kind == TaskKind.RESCUE:
+            self.rescues[-1]["planned_m"] = nav.first_path_m
         if nav.state in (NavState.ARRIVED, NavState.UNREACHABLE):
             if nav.state is NavState.UNREACHABLE:
                 log.warning("task %d: nothing reachable: %s", self.task.assignment, nav.reason)
-            if self.task.kind == TaskKind.RETURN:
+            if self.task.kind == TaskKind.RESCUE and nav.state is NavState.ARRIVED:
+                here = tuple(float(v) for v in position)
+                low = (here[0], here[1], self._rescue.delivery_height_m)
+                descent = min(self.speed, self.limits.max_descent_mps)
+                self._leg, self._leg_t0 = Leg(here, low, descent, self.accel), t  # type: ignore[arg-type]
+                self.mode = AgentMode.DELIVERING
+            elif self.task.kind == TaskKind.RESCUE:
+                self.rescues[-1]["reason"] = nav.reason
+                self._hover_at(sp.position)
+            elif self.task.kind == TaskKind.RETURN:
                 self._land(t, tuple(float(v) for v in position))  # type: ignore[arg-type]
             else:
                 self._hover_at(sp.position)
         return sp
+
+    @property
+    def _rescue(self) -> RescueConfig:
+        return self.rescue or RescueConfig()
+
+    def _deliver(self, t: float, position: np.ndarray) -> Setpoint:
+        """Down to the delivery height, settle, release the package, hover there."""
+        assert self._leg is not None
+        elapsed = t - self._leg_t0
+        if elapsed >= self._leg.duration + self._rescue.settle_s:
+            self.drop_pending = True
+            self.rescues[-1]["delivered_at_s"] = round(t, 3)
+            log.info("task %d: relief released at %s", self.assignment, np.round(position, 2))
+            self._hover_at(np.asarray(self._leg.end, float))
+        return self._leg.at(elapsed)
 
     def _hover_at(self, where: np.ndarray) -> None:
         self._hold = np.asarray(where, float).copy()

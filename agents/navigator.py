@@ -22,7 +22,8 @@ import numpy as np
 from agents.control import Setpoint
 from agents.follow import Follower, densify_marked, follow_step
 from agents.occupancy import BlockedGrid, nearest_free
-from agents.planning import Plan, Point, Tree, plan_in_slices
+from agents.planning import Plan, Point, Tree, path_length, plan_in_slices
+from agents.shortest import shortest_path
 from common.config import PlanningConfig
 
 log = logging.getLogger(__name__)
@@ -76,6 +77,7 @@ class Navigator:
     arrive_radius: float
     rng: np.random.Generator
     pass_radius: float = 0.0  # 0: the arrival radius
+    any_angle: bool = False  # legs by the near-optimal grid search (agents.shortest), not RRT*
     state: NavState = NavState.PLANNING
     reason: str = ""  # why the last goal given up was
     passed: int = 0  # goals behind the drone, reached or given up
@@ -85,6 +87,7 @@ class Navigator:
     replans: int = 0
     plans: list[Plan] = field(default_factory=list)
     planning_ms: list[float] = field(default_factory=list)  # CPU time of each RRT* leg
+    first_path_m: float | None = None  # length of the first path accepted
     _grid: BlockedGrid | None = None  # what paths are checked against
     _plan_grid: BlockedGrid | None = None  # what paths are planned on: a little more inflated
     _job: Generator[None, None, _Legs] | None = None
@@ -253,6 +256,18 @@ class Navigator:
             if goal is not None and grid.segment_free(*cur, *goal):
                 leg = [cur, goal]
                 self.plans.append(Plan(leg, math.dist(cur, goal), 0, 1, 0, Tree()))
+            elif goal is not None and self.any_angle:
+                t0 = time.perf_counter()  # on the checked map: the shortest path hugs it
+                check = self._grid if self._grid is not None and not self._grid.blocked(*cur) \
+                    and not self._grid.blocked(*goal) else grid
+                leg = shortest_path(check, cur, goal)
+                self.planning_ms.append(1e3 * (time.perf_counter() - t0))
+                if leg is not None:
+                    self.plans.append(Plan(leg, path_length(leg), 0, len(leg), 0, Tree()))
+                    log.info("shortest leg to goal %d: %.2f m: %s", k, path_length(leg),
+                             [(round(x, 2), round(y, 2)) for x, y in leg])
+                else:
+                    why = "no path on the map: enclosed by obstacles"
             elif goal is not None:
                 pad = p.slice_padding_m
                 for attempt in range(1, p.max_attempts + 1):
@@ -318,6 +333,8 @@ class Navigator:
             return
         self.attempts = 0 if legs.marks and not legs.marks[-1].reason else self.attempts
         self._planned = legs.next_goal
+        if self.first_path_m is None and len(legs.path) > 1:
+            self.first_path_m = path_length(legs.path)
         if join is not None and f is not None:
             points, rows = densify_marked(legs.path, self.params.waypoint_spacing_m)
             self._follower = Follower(np.vstack([f.path[:join + 1], points[1:]]),

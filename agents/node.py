@@ -36,6 +36,9 @@ from common.messages import (
     MissionPhase,
     MissionStatus,
     ObstacleReport,
+    PackageDrop,
+    PersonReport,
+    PersonSighting,
     RotorCommand,
     Task,
     Vec3,
@@ -68,16 +71,19 @@ class AgentNode:
         self.bus = bus
         self.drone_id = drone_id
         if rng is None:  # one reproducible stream per drone
-            rng = np.random.default_rng([cfg.seed, cfg.drone_ids.index(drone_id)])
+            rng = np.random.default_rng([cfg.seed, cfg.all_drone_ids.index(drone_id)])
         rest = cfg.drone.height_m / 2
         self.flight: GotoFlight | TaskFlight
         if target is not None:
             self.flight = GotoFlight(target, cfg.flight, cfg.control, rest, cfg.planning, rng)
         else:
-            altitude = cfg.altitude(cfg.drone_ids.index(drone_id))
-            self.flight = TaskFlight(cfg.flight, cfg.control, cfg.planning, cfg.coverage.speed_mps,
-                                     cfg.coverage.accel_mps2, rest, rng,
-                                     0.4 * cfg.pass_radius(altitude))
+            altitude = cfg.altitude(cfg.all_drone_ids.index(drone_id))
+            rescuer = drone_id in cfg.rescuer_ids
+            self.flight = TaskFlight(
+                cfg.flight, cfg.control, cfg.planning,
+                cfg.rescue.speed_mps if rescuer else cfg.coverage.speed_mps,
+                cfg.rescue.accel_mps2 if rescuer else cfg.coverage.accel_mps2, rest, rng,
+                0.4 * cfg.pass_radius(altitude), cfg.rescue)
         self.phase = MissionPhase.WAITING
         self._reported: tuple = ()  # (assignment, progress) of the last status sent
         self.pid = PidState()
@@ -93,11 +99,14 @@ class AgentNode:
         self._cmd = bus.publisher(keys.drone_cmd(drone_id))
         self._status = bus.publisher(keys.drone_status(drone_id))
         self._obstacles = bus.publisher(keys.drone_obstacles(drone_id))
+        self._persons = bus.publisher(keys.drone_person(drone_id))
+        self._drop = bus.publisher(keys.drone_drop(drone_id))
         topics: list[tuple[str, type]] = [(keys.drone_state(drone_id), DroneState),
                                           (keys.drone_scan(drone_id), LidarScan),
                                           (keys.map_update, MapUpdate)]
         if target is None:
-            topics += [(keys.drone_task(drone_id), Task), (keys.mission_status, MissionStatus)]
+            topics += [(keys.drone_task(drone_id), Task), (keys.mission_status, MissionStatus),
+                       (keys.drone_sighting(drone_id), PersonSighting)]
         for key, cls in topics:
             bus.subscribe(key, cls, lambda _k, m: self.inbox.put(m))
         self._token = bus.declare_token("agent", drone_id)  # last: we are ready to answer
@@ -130,6 +139,9 @@ class AgentNode:
                                          self.dt)
             rpm = tuple(float(w) for w in out)
         self._cmd.put(RotorCommand(self.drone_id, state.frame, rpm))  # type: ignore[arg-type]
+        if isinstance(self.flight, TaskFlight) and self.flight.drop_pending:
+            self.flight.drop_pending = False
+            self._drop.put(PackageDrop(self.drone_id, state.frame))
         self._maybe_status(state)
 
     def _maybe_status(self, state: DroneState) -> None:
@@ -183,6 +195,19 @@ class AgentNode:
         self._obstacles.put(report)
         return report
 
+    def report_person(self, sighting: PersonSighting) -> PersonReport | None:
+        """A sighting (heading frame) as a world-frame person report, using the drone's state
+        of the same frame; None without that state."""
+        state = self.recent.get(sighting.frame)
+        if state is None:
+            return None
+        where = heading_to_world(np.array([sighting.offset]), state.position,
+                                 yaw_of(state.orientation))[0]
+        report = PersonReport(self.drone_id, sighting.frame, sighting.sim_time,
+                              (float(where[0]), float(where[1]), float(where[2])))
+        self._persons.put(report)
+        return report
+
     def _apply_update(self, update: MapUpdate) -> None:
         if self.map.apply(update):
             self._map_dirty = True
@@ -211,6 +236,8 @@ class AgentNode:
                     newest = msg
             elif isinstance(msg, LidarScan):
                 self.report_scan(msg)
+            elif isinstance(msg, PersonSighting):
+                self.report_person(msg)
             elif isinstance(msg, MapUpdate):
                 self._guard(self._apply_update, msg)
             elif isinstance(msg, Task):
@@ -225,6 +252,7 @@ class AgentNode:
     def results(self) -> dict:
         """Planning figures of this agent's flight, for the mission report."""
         fl = self.flight
+        rescues = fl.rescues if isinstance(fl, TaskFlight) else []
         if isinstance(fl, TaskFlight):
             ms, totals = fl.planning_ms, fl.planning_totals()
         else:
@@ -233,7 +261,7 @@ class AgentNode:
             totals = {"legs": len(nav.plans) if nav else 0, "replans": nav.replans if nav else 0,
                       "skipped": len(nav.skipped) if nav else 0}
         return {"drone_id": self.drone_id, "planning_ms": [round(v, 3) for v in ms], **totals,
-                "bus_dropped": dict(self.bus.dropped)}
+                "rescues": rescues, "bus_dropped": dict(self.bus.dropped)}
 
     def run(self, stop: threading.Event) -> Outcome:
         """Fly until landed after arriving, the sim-time limit, the world's loss, or ``stop``;

@@ -117,6 +117,9 @@ class ForestConfig:
     persons: int = _num(1, 0, 100)
     person_clearance_m: float = _num(0.8, 0.3, 1.3)  # from every trunk surface
     person_spacing_m: float = _num(3.0, 0.0, 100.0)  # between persons
+    person_x_m: float = _num(-1.0, -1.0, 1000.0)  # the first person here (-1: at random) ...
+    person_y_m: float = _num(-1.0, -1.0, 1000.0)  # ... with no trunk within the clearance
+    enclose_first_person: bool = False  # a ring of trunks no drone fits through around it
 
     def __post_init__(self) -> None:
         if self.radius_min_m > self.radius_max_m:
@@ -190,9 +193,21 @@ class CoverageConfig:
     altitude_m: float = _num(3.0, 0.3, 100.0)  # the lowest scout's altitude
     altitude_step_m: float = _num(0.5, 0.1, 10.0)  # between the scouts' altitudes
     speed_mps: float = _num(2.0, 0.05, 20.0)  # cruise speed while scanning
-    accel_mps2: float = _num(2.0, 0.05, 20.0)
+    accel_mps2: float = _num(3.0, 0.05, 20.0)
     allocator: str = field(default="balanced", metadata={"choices": ALLOCATORS})
     time_limit_s: float = _num(600.0, 1.0, 1e6)  # sim s until the mission ends incomplete
+
+
+@dataclass(frozen=True)
+class RescueConfig:
+    """Finding persons and bringing them relief."""
+
+    merge_radius_m: float = _num(1.0, 0.05, 10.0)  # reports this near are one person
+    speed_mps: float = _num(2.0, 0.05, 20.0)  # the rescue drone's cruise speed
+    accel_mps2: float = _num(2.0, 0.05, 20.0)
+    arrive_radius_m: float = _num(0.5, 0.05, 5.0)  # horizontal, over the person
+    delivery_height_m: float = _num(1.0, 0.3, 10.0)  # the package is released this high
+    settle_s: float = _num(1.0, 0.0, 60.0)  # hover at the delivery height before the drop
 
 
 @dataclass(frozen=True)
@@ -200,7 +215,8 @@ class MissionConfig:
     """Everything one mission is configured with."""
 
     name: str = "default"
-    drones: int = _num(1, 1, 64)
+    drones: int = _num(3, 1, 64)  # scouts
+    rescuers: int = _num(1, 0, 16)  # rescue drones, waiting at the base
     seed: int = _num(0, 0, 2**32 - 1)
     sim: SimConfig = field(default_factory=SimConfig)
     drone: DroneParams = field(default_factory=DroneParams)
@@ -211,6 +227,7 @@ class MissionConfig:
     map: MapConfig = field(default_factory=MapConfig)
     planning: PlanningConfig = field(default_factory=PlanningConfig)
     coverage: CoverageConfig = field(default_factory=CoverageConfig)
+    rescue: RescueConfig = field(default_factory=RescueConfig)
 
     def __post_init__(self) -> None:
         if not valid_name(self.name):
@@ -224,7 +241,8 @@ class MissionConfig:
                 "widen sensors.detector_half_angle_deg or make coverage.cell_m smaller")
 
     def altitude(self, index: int) -> float:
-        """Scan altitude [m] of scout ``index`` (0-based): unique per drone."""
+        """Flight altitude [m] of drone ``index`` (0-based, in ``all_drone_ids`` order): unique
+        per drone."""
         return self.coverage.altitude_m + index * self.coverage.altitude_step_m
 
     def pass_radius(self, altitude: float) -> float:
@@ -236,7 +254,17 @@ class MissionConfig:
 
     @property
     def drone_ids(self) -> tuple[str, ...]:
+        """The scouts."""
         return tuple(f"d{i + 1}" for i in range(self.drones))
+
+    @property
+    def rescuer_ids(self) -> tuple[str, ...]:
+        return tuple(f"r{i + 1}" for i in range(self.rescuers))
+
+    @property
+    def all_drone_ids(self) -> tuple[str, ...]:
+        """Every drone the world flies: the scouts, then the rescue drones."""
+        return self.drone_ids + self.rescuer_ids
 
 
 def _coerce(value: Any, hint: Any, name: str, meta: typing.Mapping[str, Any]) -> Any:

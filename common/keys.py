@@ -46,6 +46,14 @@ class Keys:
     def drone_obstacles(self, drone_id: str) -> str:
         return f"{self.prefix}/drone/{drone_id}/obstacles"
 
+    def drone_person(self, drone_id: str) -> str:
+        """A person this drone saw, in the world frame (agent -> coordinator)."""
+        return f"{self.prefix}/drone/{drone_id}/person"
+
+    def drone_drop(self, drone_id: str) -> str:
+        """Release this drone's relief package (agent -> world)."""
+        return f"{self.prefix}/drone/{drone_id}/drop"
+
     def drone_task(self, drone_id: str) -> str:
         return f"{self.prefix}/drone/{drone_id}/task"
 

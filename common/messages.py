@@ -96,6 +96,7 @@ class AgentMode(StrEnum):
     HOLDING = "holding"
     LANDING = "landing"
     LANDED = "landed"
+    DELIVERING = "delivering"  # down to the delivery height over a person, then the drop
 
 
 @dataclass(frozen=True, slots=True)
@@ -132,6 +133,7 @@ class TaskKind(StrEnum):
     """What the coordinator asks of a drone."""
 
     SCAN = "scan"  # fly through the waypoints (coverage cell centres) in order, then hold
+    RESCUE = "rescue"  # fly the shortest path to the one waypoint (a person), drop relief there
     RETURN = "return"  # fly to the one waypoint (home), then land there
     HOLD = "hold"  # hover where it is
     LAND = "land"  # land where it is
@@ -177,7 +179,8 @@ class Task:
         _finite(points, "waypoints")
         if len(points) > MAX_WAYPOINTS:
             raise ValueError(f"{len(points)} waypoints, more than {MAX_WAYPOINTS}")
-        wanted = {TaskKind.SCAN: None, TaskKind.RETURN: 1, TaskKind.HOLD: 0, TaskKind.LAND: 0}
+        wanted = {TaskKind.SCAN: None, TaskKind.RESCUE: 1, TaskKind.RETURN: 1, TaskKind.HOLD: 0,
+                  TaskKind.LAND: 0}
         if wanted[kind] is not None and len(points) != wanted[kind]:
             raise ValueError(f"a {kind} task takes {wanted[kind]} waypoints, not {len(points)}")
         cells = len(self.cell_array)
@@ -404,3 +407,66 @@ class MapSnapshot:
     def check(self) -> None:
         if self.seq < 0 or not 0 < self.nx <= 100_000 or not 0 < self.ny <= 100_000:
             raise ValueError("bad seq or grid size")
+
+
+@dataclass(frozen=True, slots=True)
+class PersonReport:
+    """A person seen by drone ``sender`` at control frame ``frame``: where [m; world], from its
+    detector's sighting and the drone's state of that frame."""
+
+    SCHEMA: ClassVar[int] = 1
+    KEY_ID_FIELD: ClassVar[str] = "sender"
+
+    sender: str
+    frame: int
+    sim_time: float
+    position: Vec3
+
+    def check(self) -> None:
+        _check_frame(self.frame)
+
+
+@dataclass(frozen=True, slots=True)
+class PackageDrop:
+    """Drone ``sender`` releases its relief package at control frame ``frame``."""
+
+    SCHEMA: ClassVar[int] = 1
+    KEY_ID_FIELD: ClassVar[str] = "sender"
+
+    sender: str
+    frame: int
+
+    def check(self) -> None:
+        _check_frame(self.frame)
+
+
+class MissionEventKind(StrEnum):
+    """What the coordinator announces as it happens (``mission/event``)."""
+
+    PERSON_FOUND = "person_found"
+    RESCUE_DISPATCHED = "rescue_dispatched"
+    RELIEF_DELIVERED = "relief_delivered"
+    PERSON_UNREACHABLE = "person_unreachable"
+    CELL_UNREACHABLE = "cell_unreachable"
+
+
+@dataclass(frozen=True, slots=True)
+class MissionEvent:
+    """An event of the mission at ``sim_time`` [s]: about ``drone_id`` and/or person
+    ``person`` (0: none) at ``position`` [m; world]; ``detail`` in words."""
+
+    SCHEMA: ClassVar[int] = 1
+    KEY_ID_FIELD: ClassVar[str] = ""
+
+    sender: str
+    sim_time: float
+    kind: str
+    drone_id: str
+    person: int
+    position: Vec3
+    detail: str
+
+    def check(self) -> None:
+        MissionEventKind(self.kind)
+        if self.person < 0:
+            raise ValueError(f"person {self.person} < 0")

@@ -20,6 +20,7 @@ from common.config import MissionConfig
 from common.grid import GridGeometry
 
 CellId = tuple[int, int]  # (column, row), as the allocators use
+NEAR_JOINED_M = 0.6  # a waypoint this near ground joined to the base stays where it is
 
 
 class CellStatus(IntEnum):
@@ -37,6 +38,7 @@ class Coverage:
     reasons: dict[int, str] = field(default_factory=dict)  # unreachable cells: why
     scanned_by: dict[int, str] = field(default_factory=dict)
     scanned_at: dict[int, float] = field(default_factory=dict)  # sim time [s]
+    moved: dict[int, tuple[float, float]] = field(default_factory=dict)  # cell -> waypoint
 
     def __post_init__(self) -> None:
         self.status = np.full(self.geometry.size, CellStatus.PENDING, np.uint8)
@@ -71,6 +73,15 @@ class Coverage:
         """Cell centres (rows x, y) [m; world]."""
         return self.geometry.centers(np.asarray(flats, np.int64)).reshape(-1, 2)
 
+    def waypoints(self, flats: list[int]) -> np.ndarray:
+        """Where to fly for each cell (rows x, y) [m; world]: its centre, or the nearest free
+        ground joined to the base when the centre is not (see ``judge_reachability``)."""
+        out = self.centres(flats)
+        for k, f in enumerate(flats):
+            if f in self.moved:
+                out[k] = self.moved[f]
+        return out
+
     def mark_scanned(self, flat: int, drone: str, t: float) -> bool:
         """Record a scan of ``flat``; False if it was already scanned. A scan overrules an
         earlier verdict of unreachable: the drone got there after all."""
@@ -96,34 +107,75 @@ class Coverage:
         return g
 
     def judge_reachability(self, fine: GridGeometry, blocked: np.ndarray,
-                           base_xy: tuple[float, float]) -> list[tuple[int, str]]:
+                           base_xy: tuple[float, float]) -> tuple[list[tuple[int, str]], list[int]]:
         """Mark pending cells that the inflated map (``blocked``, shape ``fine.shape``) shows
-        inside obstacles or cut off from the base; return them with the reason."""
-        verdicts = unreachable_cells(self.geometry, fine, blocked, base_xy)
-        return [(f, why) for f, why in verdicts.items() if self.mark_unreachable(f, why)]
+        inside obstacles or cut off from the base (returned with the reason), and move the
+        waypoint of a pending cell whose centre is not on free ground joined to the base to the
+        nearest such ground in the cell (the cells whose waypoint moved are returned)."""
+        verdicts, joined = reachable_ground(self.geometry, fine, blocked, base_xy)
+        marked = [(f, why) for f, why in verdicts.items() if self.mark_unreachable(f, why)]
+        moved = []
+        for f in self.pending():
+            here = self.waypoints([f])[0]
+            if joined(here) or f not in joined.points:
+                continue
+            pts = joined.points[f]
+            gap = np.hypot(*(pts - here).T)
+            if gap.min() <= NEAR_JOINED_M:
+                continue  # a trunk near the waypoint: the drone steps aside by itself
+            best = pts[int(np.argmin(np.hypot(*(pts - self.centres([f])[0]).T)))]
+            self.moved[f] = (float(best[0]), float(best[1]))
+            moved.append(f)
+        return marked, moved
 
 
-def unreachable_cells(cells: GridGeometry, fine: GridGeometry, blocked: np.ndarray,
-                      base_xy: tuple[float, float]) -> dict[int, str]:
+@dataclass
+class JoinedGround:
+    """The free ground joined to the base: a test for a point, and its points per cell."""
+
+    fine: GridGeometry
+    mask: np.ndarray  # (ny, nx) over the fine map
+    points: dict[int, np.ndarray]  # coverage cell -> its joined free points (rows x, y)
+
+    def __call__(self, xy: np.ndarray) -> bool:
+        k = int(self.fine.index_of(np.asarray(xy, float))[0])
+        return k >= 0 and bool(self.mask.ravel()[k])
+
+
+def reachable_ground(cells: GridGeometry, fine: GridGeometry, blocked: np.ndarray,
+                     base_xy: tuple[float, float]) -> tuple[dict[int, str], JoinedGround]:
     """Coverage cells (flat index) with no free ground of ``blocked`` (a bool array over the
-    fine map ``fine``) in them, or none connected to the base's free ground, with the reason."""
+    fine map ``fine``) in them, or none connected to the base's free ground, with the reason;
+    and the free ground joined to the base."""
     free = ~np.asarray(blocked, bool).reshape(fine.shape)
     labels, _ = ndimage.label(free)  # 4-connected components of free ground
     ys, xs = np.nonzero(free)
     if not len(xs):
-        return {f: "inside obstacles" for f in range(cells.size)}
+        empty = JoinedGround(fine, np.zeros(fine.shape, bool), {})
+        return {f: "inside obstacles" for f in range(cells.size)}, empty
     points = np.column_stack([(xs + 0.5) * fine.resolution_m, (ys + 0.5) * fine.resolution_m])
     nearest = int(np.argmin(np.hypot(points[:, 0] - base_xy[0], points[:, 1] - base_xy[1])))
     base_label = labels[ys[nearest], xs[nearest]]
     owner = cells.index_of(points)
     inside = owner >= 0
+    on_base = labels[ys, xs] == base_label
     free_count = np.bincount(owner[inside], minlength=cells.size)
-    joined = np.bincount(owner[inside], weights=labels[ys, xs][inside] == base_label,
-                         minlength=cells.size)
+    joined = np.bincount(owner[inside], weights=on_base[inside], minlength=cells.size)
     out = {}
     for f in range(cells.size):
         if free_count[f] == 0:
             out[f] = "inside obstacles"
         elif joined[f] == 0:
             out[f] = "enclosed by obstacles: no free route from the base"
-    return out
+    keep = inside & on_base
+    order = np.argsort(owner[keep], kind="stable")
+    grouped = np.split(points[keep][order], np.cumsum(np.bincount(owner[keep],
+                                                                  minlength=cells.size))[:-1])
+    return out, JoinedGround(fine, labels == base_label,
+                             {f: g for f, g in enumerate(grouped) if len(g)})
+
+
+def unreachable_cells(cells: GridGeometry, fine: GridGeometry, blocked: np.ndarray,
+                      base_xy: tuple[float, float]) -> dict[int, str]:
+    """The verdicts of ``reachable_ground`` alone."""
+    return reachable_ground(cells, fine, blocked, base_xy)[0]

@@ -1,6 +1,7 @@
 """Dispatch: who scans which cells, in which order, at which altitude; progress from the agents'
-status; home and land at the end. Pure: ``Dispatcher`` turns statuses and the sim time into the
-tasks to send, and keeps the mission's phase.
+status; rescue drones sent to the persons found; home and land at the end. Pure: ``Dispatcher``
+turns statuses, person reports and the sim time into the tasks and events to send, and keeps
+the mission's phase.
 
 Every drone gets its whole tour ahead of time (so it flies through its cells without stopping),
 at an altitude of its own (``MissionConfig.altitude``). A task's ``assignment`` number grows
@@ -15,9 +16,19 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from common.config import MissionConfig
-from common.messages import AgentMode, AgentStatus, MissionPhase, Task, TaskKind
+from common.messages import (
+    AgentMode,
+    AgentStatus,
+    MissionEvent,
+    MissionEventKind,
+    MissionPhase,
+    PersonReport,
+    Task,
+    TaskKind,
+)
 from coordinator.allocation import balanced_tours, bfs_multi_drones
 from coordinator.coverage import CellId, Coverage
+from coordinator.rescue import Person, PersonStatus, merge_report, next_person
 
 log = logging.getLogger(__name__)
 RESEND_S = 1.0  # sim s without an acknowledging status before a task is sent again
@@ -39,6 +50,8 @@ class Track:
     finished: bool = False  # the current task is done
     mode: str = AgentMode.IDLE.value
     cells_scanned: int = 0
+    at: tuple[float, float] | None = None  # where it is headed or was last sent [m; world]
+    person: Person | None = None  # the person a rescue drone is on its way to
 
     @property
     def remaining(self) -> list[int]:
@@ -66,6 +79,11 @@ class Dispatcher:
         self.cfg = cfg
         self.coverage = coverage
         self.tracks = {d: Track(d, cfg.altitude(i), homes[d]) for i, d in enumerate(cfg.drone_ids)}
+        self.rescuers = {r: Track(r, cfg.altitude(cfg.drones + i), homes[r])
+                         for i, r in enumerate(cfg.rescuer_ids)}
+        self.persons: list[Person] = []
+        self.rescue_order: list[int] = []  # person ids in the order they were dispatched
+        self.events: list[MissionEvent] = []
         self.phase = MissionPhase.WAITING
         self.detail = ""
         self.coverage_time_s: float | None = None
@@ -79,7 +97,7 @@ class Dispatcher:
         track.tour = list(cells or [])
         track.sent_at, track.acknowledged, track.finished = t, False, False
         if kind is TaskKind.SCAN:
-            waypoints = self.coverage.centres(track.tour)
+            waypoints = self.coverage.waypoints(track.tour)
             self.tours[track.drone_id].append(list(track.tour))
         pts = np.zeros((0, 2)) if waypoints is None else np.asarray(waypoints).reshape(-1, 2)
         self._outbox.append(self._task(track, pts))
@@ -93,6 +111,27 @@ class Dispatcher:
     def take_outbox(self) -> list[Task]:
         out, self._outbox = self._outbox, []
         return out
+
+    def take_events(self) -> list[MissionEvent]:
+        out, self.events = self.events, []
+        return out
+
+    def _event(self, t: float, kind: MissionEventKind, drone: str = "",
+               person: Person | None = None, detail: str = "") -> None:
+        where = tuple(float(v) for v in person.position) if person else (0.0, 0.0, 0.0)
+        log.info("event %s %s %s %s", kind.value, drone, person.id if person else "", detail)
+        self.events.append(MissionEvent("coordinator", t, kind.value, drone,
+                                        person.id if person else 0, where, detail))  # type: ignore[arg-type]
+
+    def on_person(self, report: PersonReport, t: float) -> None:
+        """A scout saw a person: merge it with those known; a new one is served."""
+        person, new = merge_report(self.persons, report.position, report.sender, t,
+                                   self.cfg.rescue.merge_radius_m)
+        if new:
+            x, y, _ = person.position
+            self._event(t, MissionEventKind.PERSON_FOUND, report.sender, person,
+                        f"person {person.id} at ({x:.2f}, {y:.2f})")
+            self._serve(t)
 
     def start(self, t: float, drones: list[str]) -> None:
         """Split every pending cell among ``drones`` (the scouts present) and send the tours."""
@@ -109,6 +148,9 @@ class Dispatcher:
 
     def on_status(self, status: AgentStatus, t: float) -> None:
         """Progress of one drone; may finish its task and send its next one."""
+        if status.sender in self.rescuers:
+            self._on_rescuer(self.rescuers[status.sender], status, t)
+            return
         track = self.tracks.get(status.sender)
         if track is None:
             return
@@ -131,22 +173,71 @@ class Dispatcher:
         track.finished = status.arrived
         self._after_progress(t)
 
-    def drop_unreachable(self, t: float) -> None:
-        """Cells found unreachable that are still on a tour: send that tour again without them."""
+    def _on_rescuer(self, track: Track, status: AgentStatus, t: float) -> None:
+        track.mode = status.mode
+        if status.assignment != track.assignment or track.kind is None:
+            return
+        track.acknowledged = True
+        was_finished, track.finished = track.finished, status.arrived or bool(status.skipped)
+        person = track.person
+        if track.kind is TaskKind.RESCUE and person is not None and track.finished \
+                and not was_finished:
+            track.person = None
+            if status.skipped:
+                person.status, person.reason = PersonStatus.UNREACHABLE, status.detail
+                self._event(t, MissionEventKind.PERSON_UNREACHABLE, track.drone_id, person,
+                            status.detail)
+            else:
+                person.status, person.delivered_at = PersonStatus.DELIVERED, t
+                self._event(t, MissionEventKind.RELIEF_DELIVERED, track.drone_id, person,
+                            f"by {track.drone_id}")
+            self._serve(t)
+        self._after_progress(t)
+
+    def _serve(self, t: float) -> None:
+        """Send every free rescue drone (at the base, over its last person, or on its way home)
+        to the nearest waiting person; one done with its person and with nobody waiting goes
+        home."""
+        for track in self.rescuers.values():
+            if track.kind is TaskKind.RESCUE and not track.finished:
+                continue  # on its way to a person
+            person = next_person(self.persons, track.at or track.home)
+            if person is not None:
+                person.status, person.rescuer, person.dispatched_at = (
+                    PersonStatus.DISPATCHED, track.drone_id, t)
+                track.person = person
+                track.at = (float(person.position[0]), float(person.position[1]))
+                self.rescue_order.append(person.id)
+                self._send(track, TaskKind.RESCUE, t, waypoints=np.array([track.at]))
+                self._event(t, MissionEventKind.RESCUE_DISPATCHED, track.drone_id, person,
+                            f"{track.drone_id} to person {person.id}; order so far "
+                            f"{self.rescue_order} (nearest waiting first)")
+            elif track.kind is TaskKind.RESCUE:
+                track.at = track.home
+                self._send(track, TaskKind.RETURN, t, waypoints=np.array([track.home]))
+
+    def _waiting(self) -> bool:
+        return any(p.status is PersonStatus.FOUND for p in self.persons)
+
+    def drop_unreachable(self, t: float, moved: list[int] | None = None) -> None:
+        """Cells found unreachable that are still on a tour: send that tour again without them;
+        likewise a tour with a cell whose waypoint ``moved``."""
+        moved_set = set(moved or [])
         for track in self.tracks.values():
             left = track.remaining
             keep = [c for c in left if self.coverage.status[c] == 0]
-            if keep != left and not track.finished:
+            if (keep != left or moved_set.intersection(keep)) and not track.finished:
                 self._send(track, TaskKind.SCAN, t, keep)
         self._after_progress(t)
 
     def tick(self, t: float) -> None:
         """Send again what was not acknowledged; end the mission at the time limit."""
-        for track in self.tracks.values():
+        for track in [*self.tracks.values(), *self.rescuers.values()]:
             if track.kind is not None and not track.acknowledged and t - track.sent_at > RESEND_S:
                 track.sent_at = t
-                pts = (self.coverage.centres(track.tour) if track.kind is TaskKind.SCAN
+                pts = (self.coverage.waypoints(track.tour) if track.kind is TaskKind.SCAN
                        else np.array([track.home]) if track.kind is TaskKind.RETURN
+                       else np.array([track.at]) if track.kind is TaskKind.RESCUE
                        else np.zeros((0, 2)))
                 self._outbox.append(self._task(track, pts))
         if not self.phase.final and t > self.cfg.coverage.time_limit_s:
@@ -171,10 +262,15 @@ class Dispatcher:
                 self._send(track, TaskKind.SCAN, t, unowned)
             else:
                 self._send(track, TaskKind.RETURN, t, waypoints=np.array([track.home]))
-        home = all(tr.kind is TaskKind.RETURN and tr.finished for tr in self.tracks.values()
+        home = all(tr.kind is TaskKind.RETURN and tr.finished
+                   for tr in [*self.tracks.values(), *self.rescuers.values()]
                    if tr.kind is not None)
-        if self.coverage.done and home:
-            self._finish(MissionPhase.COMPLETE, "every reachable cell scanned, drones home")
+        served = not any(p.status.open for p in self.persons)
+        if self.coverage.done and home and served:
+            found = len(self.persons)
+            delivered = sum(p.status is PersonStatus.DELIVERED for p in self.persons)
+            self._finish(MissionPhase.COMPLETE, "every reachable cell scanned, "
+                         f"{delivered} of {found} persons found served, drones home")
 
     def _unowned(self) -> list[int]:
         """Pending cells on no drone's remaining tour."""

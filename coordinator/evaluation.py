@@ -7,6 +7,7 @@ by the world), ``map.npz`` and ``coordinator_results.json`` (written by the coor
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -95,6 +96,67 @@ def planning_figures(run_dir: Path) -> dict:
     return out
 
 
+MATCH_M = 1.5  # a person found this near a true one is that one
+
+
+def _flown(track: np.ndarray, t0: float, t1: float) -> float:
+    """Horizontal length [m] of a trajectory (rows t, x, y, z) between two sim times."""
+    seg = track[(track[:, 0] >= t0) & (track[:, 0] <= t1)]
+    return float(np.hypot(*np.diff(seg[:, 1:3], axis=0).T).sum()) if len(seg) > 1 else 0.0
+
+
+def _at(track: np.ndarray, t: float) -> np.ndarray:
+    """Horizontal position (x, y) of a trajectory at sim time ``t`` (the nearest sample)."""
+    return track[int(np.argmin(np.abs(track[:, 0] - t))), 1:3]
+
+
+def rescue_figures(truth: dict, found: list[dict], packages: list[dict],
+                   rescues: list[dict], tracks: dict[str, np.ndarray],
+                   inflation: float) -> list[dict]:
+    """One entry per true person: found when and by whom, how well placed, when served, where
+    the package landed, the rescue path flown and planned against the exact optimum from where
+    the rescue drone started (``coordinator.optimal``, on the true trunks inflated alike)."""
+    from coordinator.optimal import shortest_path
+
+    trees = np.asarray(truth["trees"], float).reshape(-1, 3)
+    bounds = (0.0, 0.0, float(truth["width_m"]), float(truth["height_m"]))
+    out = []
+    for i, (x, y) in enumerate(truth["persons"]):
+        entry: dict = {"id": i + 1, "true_position": [x, y], "status": "not found"}
+        near = [(math.dist(f["position"][:2], (x, y)), f) for f in found]
+        near = [(d, f) for d, f in near if d <= MATCH_M]
+        out.append(entry)
+        if not near:
+            continue
+        err, f = min(near, key=lambda item: item[0])
+        entry.update(found_at_s=f["found_at_s"], found_by=f["found_by"],
+                     position_error_m=round(err, 3), dispatched_at_s=f["dispatched_at_s"],
+                     delivered_at_s=f["delivered_at_s"], rescuer=f["rescuer"],
+                     status=f["status"], reason=f["reason"])
+        if f["status"] == "found":
+            entry["status"] = "not served"
+        track = tracks.get(f["rescuer"])
+        if f["delivered_at_s"] is None or track is None:
+            continue
+        drops = [k for k in packages if k["drone"] == f["rescuer"]
+                 and k["dropped_at_s"] >= f["delivered_at_s"] - 0.5]
+        if drops:
+            k = min(drops, key=lambda k: k["dropped_at_s"])
+            entry["package_landed"] = k["landed_at_s"] is not None
+            entry["package_distance_m"] = round(math.dist(k["position"][:2], (x, y)), 3)
+        start = _at(track, f["dispatched_at_s"])
+        flown = _flown(track, f["dispatched_at_s"], f["delivered_at_s"])
+        best = shortest_path(trees, (float(start[0]), float(start[1])), (x, y), inflation,
+                             bounds)
+        plans = [r for r in rescues if math.dist(r["target"], f["position"][:2]) < 0.2]
+        entry.update(rescue_path_m=round(flown, 3),
+                     rescue_planned_m=plans[0]["planned_m"] if plans else None,
+                     optimal_path_m=round(best.length_m, 3) if best else None,
+                     flown_over_optimal=(round(flown / best.length_m, 4)
+                                         if best and best.length_m else None))
+    return out
+
+
 def evaluate_run(run_dir: Path, wall_s: float | None = None) -> dict:
     """The mission report, from the files in ``run_dir``: the coordinator's record joined with
     an evaluation against the world's ground truth (schema: README, "The mission report")."""
@@ -116,7 +178,8 @@ def evaluate_run(run_dir: Path, wall_s: float | None = None) -> dict:
         report.update(wall_time_s=round(wall_s, 2), real_time_factor=round(sim_s / wall_s, 2))
     drones = {}
     for d, v in world["drones"].items():
-        drones[d] = {"id": d, "role": "scout", "distance_m": v.get("distance_m"),
+        drones[d] = {"id": d, "role": "rescue" if d in mission.get("rescuers", {}) else "scout",
+                     "distance_m": v.get("distance_m"),
                      "cells_scanned": mission.get("drones", {}).get(d, {}).get("cells_scanned"),
                      "collisions": len(v["collisions"]), "min_clearance_m": v["min_clearance_m"]}
     if mission:
@@ -134,6 +197,14 @@ def evaluate_run(run_dir: Path, wall_s: float | None = None) -> dict:
             coverage_time_s=mission["coverage_time_s"], lower_bound_s=round(lower, 2),
             coverage_over_lower_bound=(round(mission["coverage_time_s"] / lower, 3)
                                        if mission["coverage_time_s"] else None))
+    if mission:
+        tracks = np.load(run_dir / "trajectories.npz")
+        rescues = [r for path in sorted(run_dir.glob("agent_*.json"))
+                   for r in json.loads(path.read_text()).get("rescues", [])]
+        report["persons"] = rescue_figures(
+            truth, mission.get("persons", []), world.get("packages", []), rescues,
+            {d: tracks[d] for d in tracks.files}, mission.get("inflation_m", 0.25))
+        report["rescue_order"] = mission.get("rescue_order", [])
     report.update(
         collisions=sum(len(d["collisions"]) for d in world["drones"].values()),
         drones=list(drones.values()),

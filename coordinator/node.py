@@ -34,6 +34,7 @@ from common.messages import (
     MissionPhase,
     MissionStatus,
     ObstacleReport,
+    PersonReport,
     WorldEvent,
 )
 from coordinator.coverage import CellStatus, Coverage
@@ -92,7 +93,7 @@ class CoordinatorNode:
         bus.subscribe(keys.all_drones("obstacles"), ObstacleReport,
                       lambda key, m: self._inbox.put(("report", key, m)))
         bus.subscribe(keys.world_event, WorldEvent, lambda key, m: self._inbox.put(("event", m)))
-        homes = {d: (p[0], p[1]) for d, p in zip(cfg.drone_ids, launch_positions(cfg))}
+        homes = {d: (p[0], p[1]) for d, p in zip(cfg.all_drone_ids, launch_positions(cfg))}
         self.coverage = Coverage.for_mission(cfg)
         self.dispatcher = Dispatcher(cfg, self.coverage, homes)
         self.present: set[str] = set()
@@ -101,10 +102,13 @@ class CoordinatorNode:
         self._next_progress = 0.0
         self._next_reach = REACH_EVERY_S
         self._status_pub = bus.publisher(keys.mission_status)
-        self._tasks = {d: bus.publisher(keys.drone_task(d)) for d in cfg.drone_ids}
+        self._tasks = {d: bus.publisher(keys.drone_task(d)) for d in cfg.all_drone_ids}
+        self._events = bus.publisher(keys.mission_event)
         if dispatch:
             bus.subscribe(keys.all_drones("status"), AgentStatus,
                           lambda key, m: self._inbox.put(("status", key, m)))
+            bus.subscribe(keys.all_drones("person"), PersonReport,
+                          lambda key, m: self._inbox.put(("person", key, m)))
             bus.watch_alive(keys.all_alive("agent"),
                             lambda node, up: self._inbox.put(("alive", node, up)))
         self._updates = bus.publisher(keys.map_update)
@@ -162,6 +166,8 @@ class CoordinatorNode:
                 self.merge(item[2])
             elif item[0] == "status":
                 self._on_status(item[1], item[2])
+            elif item[0] == "person":
+                self._on_person(item[1], item[2])
             elif item[0] == "alive":
                 (self.present.add if item[2] else self.present.discard)(item[1])
             elif item[1].kind == EventKind.STOPPED:
@@ -173,8 +179,21 @@ class CoordinatorNode:
         if self.dispatch:
             self._run_mission()
 
+    def _on_person(self, key: str, report: PersonReport) -> None:
+        x, y, z = report.position
+        w, h, m = self.cfg.forest.width_m, self.cfg.forest.height_m, EDGE_MARGIN_M
+        if report.sender not in self.cfg.all_drone_ids:
+            self.bus.reject("person", key, "no such drone in this mission")
+        elif not (-m <= x <= w + m and -m <= y <= h + m and -m <= z <= 10 * m):
+            self.bus.reject("person", key, f"position {report.position} is outside the area")
+        elif self.dispatcher.phase.final or self.dispatcher.phase is MissionPhase.WAITING:
+            return
+        else:
+            self.sim_time = max(self.sim_time, report.sim_time)
+            self.dispatcher.on_person(report, self.sim_time)
+
     def _on_status(self, key: str, status: AgentStatus) -> None:
-        if status.sender not in self.dispatcher.tracks:
+        if status.sender not in self.cfg.all_drone_ids:
             self.bus.reject("status", key, "no such drone in this mission")
             return
         self.sim_time = max(self.sim_time, status.sim_time)
@@ -197,6 +216,8 @@ class CoordinatorNode:
             d.tick(t)
         for task in d.take_outbox():
             self._tasks[task.drone_id].put(task)
+        for event in d.take_events():
+            self._events.put(event)
         if d.phase is not before or t >= self._next_status or d.phase.final:
             self._next_status = t + STATUS_EVERY_S
             status = self.mission_status()
@@ -210,11 +231,14 @@ class CoordinatorNode:
     def _judge_reachability(self, t: float) -> None:
         blocked = blocked_from_map(self.geometry, self.published, self.cfg.planning.inflation_m)
         flags = np.frombuffer(blocked.flags, np.uint8).reshape(self.geometry.shape).astype(bool)
-        found = self.coverage.judge_reachability(self.geometry, flags, BASE_XY)
+        found, moved = self.coverage.judge_reachability(self.geometry, flags, BASE_XY)
         for flat, why in found:
             log.info("cell %s unreachable: %s", self.coverage.cell_id(flat), why)
-        if found:
-            self.dispatcher.drop_unreachable(t)
+        for flat in moved:
+            log.info("cell %s: waypoint moved to %s, the nearest ground joined to the base",
+                     self.coverage.cell_id(flat), self.coverage.moved[flat])
+        if found or moved:
+            self.dispatcher.drop_unreachable(t, moved)
 
     def mission_status(self) -> MissionStatus:
         c, d = self.coverage, self.dispatcher
@@ -264,10 +288,15 @@ class CoordinatorNode:
                 "allocator": self.cfg.coverage.allocator,
                 "coverage_time_s": d.coverage_time_s,
                 "cell_m": self.cfg.coverage.cell_m, "speed_mps": self.cfg.coverage.speed_mps,
+                "inflation_m": self.cfg.planning.inflation_m,
                 "grid": [c.geometry.nx, c.geometry.ny],
                 "cells_total": c.total, "cells_scanned": c.count(CellStatus.SCANNED),
                 "cells_unreachable": c.count(CellStatus.UNREACHABLE),
                 "unreachable": {str(list(c.cell_id(f))): why for f, why in c.reasons.items()},
+                "persons": [p.record() for p in d.persons],
+                "rescue_order": d.rescue_order,
+                "rescuers": {tr.drone_id: {"altitude_m": tr.altitude, "tasks": tr.assignment}
+                             for tr in d.rescuers.values()},
                 "drones": {tr.drone_id: {"altitude_m": tr.altitude,
                                          "cells_scanned": tr.cells_scanned,
                                          "tasks": tr.assignment,

@@ -75,7 +75,7 @@ def scan_and_merge_cost(cfg: MissionConfig, n: int = 300) -> tuple[float, float,
     grid = OccupancyGrid(geometry, cfg.map)
     rng = np.random.default_rng(2)
     scans, merges, sizes = [], [], []
-    with Physics(cfg.drone, cfg.sim.physics_hz, launch_positions(cfg)) as physics:
+    with Physics(cfg.drone, cfg.sim.physics_hz, launch_positions(cfg)[:cfg.drones]) as physics:
         physics.add_forest(forest.trees, forest.tree_height_m, forest.persons)
         perception = Perception(cfg, physics, forest, list(cfg.drone_ids), sensor_rng)
         for _ in range(n):

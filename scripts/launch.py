@@ -106,7 +106,7 @@ def plan_children(cfg: MissionConfig, mission_args: list[str],
     children.append(Child("coordinator", "coordinator", [
         *py, "coordinator", *mission_args, *into, *(["--no-dispatch"] if goto else []),
         *bus_args(layout, port, False)]))
-    for i, drone in enumerate(cfg.drone_ids):
+    for i, drone in enumerate(cfg.drone_ids if goto else cfg.all_drone_ids):
         flight = []
         if goto is not None:
             flight = ["--goto", f"{goto[0] + TARGET_SPACING_M * i},{goto[1]},{goto[2]}"]
@@ -280,6 +280,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     if args.time_limit is not None:  # a field override like any other, for every child too
         args.set.append(("flight.time_limit_s", args.time_limit))
+    if args.goto is not None:  # a goto flight has no rescue drone
+        args.set.append(("rescuers", 0))
     forwarded = mission_argv(args)
     try:
         cfg = mission_config_from_args(args)

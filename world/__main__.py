@@ -31,8 +31,8 @@ def run(cfg: MissionConfig, bus_cfg: BusConfig, stop: threading.Event, gui: bool
     with (Bus(bus_cfg, Keys(cfg.name), "world") as bus,
           Physics(cfg.drone, cfg.sim.physics_hz, launch_positions(cfg), gui=gui) as physics):
         physics.add_forest(forest.trees, forest.tree_height_m, forest.persons)
-        perception = Perception(cfg, physics, forest, list(cfg.drone_ids), sensor_rng)
-        WorldNode(cfg, bus, physics, cfg.drone_ids, perception, run_dir).run(stop)
+        perception = Perception(cfg, physics, forest, list(cfg.all_drone_ids), sensor_rng)
+        WorldNode(cfg, bus, physics, cfg.all_drone_ids, perception, run_dir).run(stop)
     return EXIT_OK
 
 

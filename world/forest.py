@@ -20,6 +20,10 @@ from common.config import ConfigError, ForestConfig
 from common.files import write_json
 
 MAX_TRIES_PER_ITEM = 500
+RING_RADIUS_M = 2.0  # the ring of trunks around an enclosed person: its radius ...
+RING_TRUNK_M = 0.2  # ... the radius of its trunks ...
+RING_GAP_M = 0.45  # ... and the gap between them (a drone's body needs 0.12 m, its inflated
+# outline 1 m: no planner sends it through, and the detector sees between the trunks)
 
 
 @dataclass(frozen=True)
@@ -75,10 +79,25 @@ class _Grid:
 def generate_forest(cfg: ForestConfig, base_xy: tuple[float, float],
                     rng: np.random.Generator) -> Forest:
     """A forest as configured; raises ``ConfigError`` if it cannot be packed that densely."""
-    grid = _Grid(2 * cfg.radius_max_m + cfg.min_spacing_m)
+    widest = max(cfg.radius_max_m, cfg.person_clearance_m,
+                 RING_RADIUS_M + RING_TRUNK_M if cfg.enclose_first_person else 0.0)
+    grid = _Grid(2 * widest + cfg.min_spacing_m)
     trees: list[tuple[float, float, float]] = []
+    persons: list[tuple[float, float]] = []
+    if cfg.person_x_m >= 0 and cfg.person_y_m >= 0 and cfg.persons:
+        persons.append((cfg.person_x_m, cfg.person_y_m))
+        grid.add(cfg.person_x_m, cfg.person_y_m, cfg.person_clearance_m)  # keeps trunks away
+        if cfg.enclose_first_person:
+            n = math.ceil(2 * math.pi * RING_RADIUS_M / (2 * RING_TRUNK_M + RING_GAP_M))
+            for k in range(n):
+                a = 2 * math.pi * k / n
+                ring = (cfg.person_x_m + RING_RADIUS_M * math.cos(a),
+                        cfg.person_y_m + RING_RADIUS_M * math.sin(a), RING_TRUNK_M)
+                trees.append(ring)
+            grid.add(cfg.person_x_m, cfg.person_y_m, RING_RADIUS_M + RING_TRUNK_M)
+    wanted = cfg.trees + len(trees)
     for _ in range(cfg.trees * MAX_TRIES_PER_ITEM):
-        if len(trees) == cfg.trees:
+        if len(trees) == wanted:
             break
         r = float(rng.uniform(cfg.radius_min_m, cfg.radius_max_m))
         x = float(rng.uniform(r, cfg.width_m - r))
@@ -89,10 +108,9 @@ def generate_forest(cfg: ForestConfig, base_xy: tuple[float, float],
                grid.near(x, y)):
             trees.append((x, y, r))
             grid.add(x, y, r)
-    if len(trees) < cfg.trees:
+    if len(trees) < wanted:
         raise ConfigError(f"forest.trees: only {len(trees)} of {cfg.trees} trunks fit in "
                           f"{cfg.width_m} x {cfg.height_m} m with {cfg.min_spacing_m} m spacing")
-    persons: list[tuple[float, float]] = []
     reach = cfg.person_clearance_m
     for _ in range(max(cfg.persons, 1) * MAX_TRIES_PER_ITEM):
         if len(persons) == cfg.persons:

@@ -34,6 +34,7 @@ from common.messages import (
     LidarScan,
     MissionPhase,
     MissionStatus,
+    PackageDrop,
     PersonSighting,
     RotorCommand,
     WorldEvent,
@@ -45,6 +46,26 @@ from world.physics import BodyState, Physics
 log = logging.getLogger(__name__)
 
 AGENT_ROLE = "agent"
+DROP_BELOW_M = 0.1  # a package is released this far under the drone's centre
+DROP_EVERY_S = 2.0  # at most one package per drone this often
+LANDED_SPEED_MPS = 0.05  # a package slower than this, resting, has landed
+
+
+@dataclass
+class Package:
+    """A relief package released by ``drone`` at ``dropped_at`` [sim s]."""
+
+    body: int
+    drone: str
+    dropped_at: float
+    landed_at: float | None = None
+    position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    still_frames: int = 0
+
+    def record(self) -> dict:
+        return {"drone": self.drone, "dropped_at_s": round(self.dropped_at, 3),
+                "landed_at_s": None if self.landed_at is None else round(self.landed_at, 3),
+                "position": [round(v, 3) for v in self.position]}
 
 
 @dataclass
@@ -90,6 +111,9 @@ class WorldNode:
                         lambda node, present: self._inbox.put(("alive", node, present)))
         bus.subscribe(keys.mission_status, MissionStatus,
                       lambda _key, msg: self._inbox.put(("mission", msg)))
+        bus.subscribe(keys.all_drones("drop"), PackageDrop,
+                      lambda _key, msg: self._inbox.put(("drop", msg)))
+        self.packages: list[Package] = []
         self.mission_over = ""  # why the coordinator ended the mission, once it has
         self._token = bus.declare_token("world", "world")
 
@@ -110,6 +134,9 @@ class WorldNode:
                 self.links[node].present = present
                 if not present:
                     log.info("agent %s left", node)
+            return None
+        if item[0] == "drop":
+            self._drop(item[1])
             return None
         if item[0] == "mission":
             status: MissionStatus = item[1]
@@ -135,6 +162,34 @@ class WorldNode:
             link.cmd_frame, link.fresh = cmd.frame, True
             return cmd.sender
         return None
+
+    def _drop(self, msg: PackageDrop) -> None:
+        key = self.bus.keys.drone_drop(msg.sender)
+        if msg.sender not in self.index:
+            self.bus.reject("drop", key, "no such drone in this world")
+            return
+        last = max((k.dropped_at for k in self.packages if k.drone == msg.sender), default=None)
+        if last is not None and self.sim_time - last < DROP_EVERY_S:
+            self.bus.reject("drop", key, f"a package already dropped {self.sim_time - last:.1f} s "
+                                         "ago")
+            return
+        s = self.physics.state(self.index[msg.sender])
+        where = (s.position[0], s.position[1], s.position[2] - DROP_BELOW_M)
+        body = self.physics.drop_package(where, s.velocity)
+        self.packages.append(Package(body, msg.sender, self.sim_time))
+        log.info("package released by %s at %s", msg.sender, np.round(where, 2))
+
+    def _watch_packages(self) -> None:
+        for k in self.packages:
+            if k.landed_at is not None:
+                continue
+            b = self.physics.body_state(k.body)
+            k.position = tuple(float(v) for v in b.position)  # type: ignore[assignment]
+            slow = float(np.linalg.norm(b.velocity)) < LANDED_SPEED_MPS
+            k.still_frames = k.still_frames + 1 if slow else 0
+            if k.still_frames >= 5:
+                k.landed_at = self.sim_time
+                log.info("package of %s landed at %s", k.drone, np.round(k.position, 2))
 
     def wait_for_agents(self, stop: threading.Event) -> bool:
         """Wait (wall clock, ``sim.startup_timeout_s``) until every drone's agent is present."""
@@ -225,6 +280,8 @@ class WorldNode:
         self._apply()
         self.physics.step(self.cfg.sim.steps_per_frame)
         self.frame += 1
+        if self.packages:
+            self._watch_packages()
         if self.perception is not None:
             after = [self.physics.state(i) for i in range(len(self.ids))]
             for drone, what in self.perception.judge(self.sim_time, after):
@@ -249,6 +306,7 @@ class WorldNode:
             results = {"sim_time_s": self.sim_time, "frames": self.frame,
                        "silences": self.silences, "stopped_by": self.mission_over or "signal",
                        "bus_dropped": dict(self.bus.dropped),
+                       "packages": [k.record() for k in self.packages],
                        **self.perception.results()}
             write_json(self.run_dir / "world_results.json", results)
         self.event(EventKind.STOPPED, detail=f"at {self.sim_time:.2f} s sim time")

@@ -87,7 +87,9 @@ class Perception:
         seen = np.flatnonzero(in_detector_view(pos, self.person_points, self.cfg.sensors))
         if not len(seen):
             return []
-        targets = self.person_points[seen]
+        # aim the line-of-sight ray at the body's middle: a ray that ends on its top face may
+        # miss it
+        targets = self.person_points[seen] - np.array([0.0, 0.0, PERSON_SIZE[2] / 2])
         _, bodies = self.physics.cast_rays(np.repeat(pos[None, :], len(seen), 0), targets)
         out = []
         yaw = yaw_of(s.orientation)

@@ -21,6 +21,9 @@ URDF = Path(__file__).with_name("assets") / "cf2x.urdf"
 # createCollisionShapeArray silently keeps only the first 16 shapes of an array
 TRUNKS_PER_BODY = 16
 PERSON_SIZE = (0.5, 1.7, 0.25)  # m: a person lying on the ground
+PACKAGE_SIZE = (0.12, 0.12, 0.08)  # m: a relief package
+PACKAGE_MASS_KG = 0.05
+PACKAGE_COLOUR = (0.9, 0.1, 0.1, 1.0)
 TRUNK_COLOUR = [0.45, 0.3, 0.15, 1.0]
 PERSON_COLOUR = [1.0, 0.4, 0.0, 1.0]
 
@@ -60,6 +63,7 @@ class Physics:
         self.gui = gui
         self.tree_bodies: set[int] = set()
         self.person_bodies: list[int] = []
+        self.packages: list[int] = []
         self._rotor_pos = [list(map(float, r)) for r in rotor_positions(params)]
         self._rpm = np.zeros((len(self.drones), 4))
         self.steps = 0
@@ -132,6 +136,28 @@ class Physics:
             self.person_bodies.append(p.createMultiBody(
                 0, shape, visual, [float(x), float(y), half[2]], useMaximalCoordinates=True,
                 physicsClientId=c))
+
+    def drop_package(self, position: tuple[float, float, float],
+                     velocity: tuple[float, float, float]) -> int:
+        """A relief package (a small box of ``PACKAGE_MASS_KG``) released at ``position`` [m;
+        world] with ``velocity`` [m/s]; its body id."""
+        c = self.client
+        half = [v / 2 for v in PACKAGE_SIZE]
+        shape = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=c)
+        visual = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=PACKAGE_COLOUR,
+                                     physicsClientId=c)
+        body = p.createMultiBody(PACKAGE_MASS_KG, shape, visual, list(position),
+                                 physicsClientId=c)
+        p.resetBaseVelocity(body, list(velocity), [0, 0, 0], physicsClientId=c)
+        self.packages.append(body)
+        return body
+
+    def body_state(self, body: int) -> BodyState:
+        """Position, orientation and velocities of any body (e.g. a package)."""
+        c = self.client
+        pos, quat = p.getBasePositionAndOrientation(body, physicsClientId=c)
+        vel, ang = p.getBaseVelocity(body, physicsClientId=c)
+        return BodyState(tuple(pos), tuple(quat), tuple(vel), tuple(ang))  # type: ignore[arg-type]
 
     def cast_rays(self, starts: np.ndarray, ends: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """First hit along each segment: (hit fraction in [0, 1], 1 if none; body id, -1)."""

@@ -75,7 +75,7 @@ def fly_agents(cfg: MissionConfig, make_bus: Callable[[str], Bus], targets: dict
     agents = {d: AgentNode(cfg, make_bus(f"agent-{d}"), d, t) for d, t in targets.items()}
     loop = agent_loop or (lambda a, s: a.run(s))
     runs = {d: start_thread(lambda a=a: loop(a, stop)) for d, a in agents.items()}
-    with Physics(cfg.drone, cfg.sim.physics_hz, launch_positions(cfg)) as physics:
+    with Physics(cfg.drone, cfg.sim.physics_hz, launch_positions(cfg)[:cfg.drones]) as physics:
         perception = None
         if forest is not None:
             physics.add_forest(forest.trees, forest.tree_height_m, forest.persons)

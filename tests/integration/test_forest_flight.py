@@ -13,7 +13,7 @@ from world.forest import generate_forest
 
 
 def test_a_drone_crosses_the_default_forest_without_touching_a_trunk(make_bus, mission) -> None:
-    cfg = load_config(None, {"name": mission, "sim.max_sim_time_s": 120.0,
+    cfg = load_config(None, {"name": mission, "drones": 1, "sim.max_sim_time_s": 120.0,
                              "sim.cmd_timeout_s": 5.0, "flight.time_limit_s": 110.0})
     forest_rng, _ = np.random.default_rng(cfg.seed).spawn(2)
     forest = generate_forest(cfg.forest, BASE_XY, forest_rng)

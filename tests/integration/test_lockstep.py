@@ -17,7 +17,7 @@ from world.physics import Physics
 
 
 def test_a_drone_flies_from_the_ground_to_5_5_2_and_holds_there(make_bus, mission) -> None:
-    cfg = load_config(None, {"name": mission, "sim.max_sim_time_s": 30.0,
+    cfg = load_config(None, {"name": mission, "drones": 1, "sim.max_sim_time_s": 30.0,
                              "sim.cmd_timeout_s": 5.0})
     target = np.array([5.0, 5.0, 2.0])
     flight = fly_agents(cfg, make_bus, {"d1": tuple(target)})
@@ -47,7 +47,8 @@ def test_lockstep_is_deterministic(make_bus, mission) -> None:
 
 def test_a_silent_agent_stalls_the_world_once_its_drone_lands_and_it_is_taken_back(
         make_bus, mission) -> None:
-    cfg = load_config(None, {"name": mission, "sim.cmd_timeout_s": 0.5, "flight.hold_s": 60.0})
+    cfg = load_config(None, {"name": mission, "drones": 1, "sim.cmd_timeout_s": 0.5,
+                             "flight.hold_s": 60.0})
     target = (1.0, 1.0, 1.5)
     rest = cfg.drone.height_m / 2
     observer = Observer(make_bus("observer"))
@@ -64,7 +65,7 @@ def test_a_silent_agent_stalls_the_world_once_its_drone_lands_and_it_is_taken_ba
                 agent.step(state)
 
     thread, _ = start_thread(flaky)
-    with Physics(cfg.drone, cfg.sim.physics_hz, launch_positions(cfg)) as physics:
+    with Physics(cfg.drone, cfg.sim.physics_hz, launch_positions(cfg)[:cfg.drones]) as physics:
         world = WorldNode(cfg, world_bus, physics, cfg.drone_ids)
         assert world.wait_for_agents(stop)
         link = world.links["d1"]

@@ -14,9 +14,9 @@ TRUNKS = np.array([[4.5, 2.5, 0.3], [3.0, 5.0, 0.3], [7.0, 5.5, 0.25], [9.5, 7.0
 
 
 def test_a_flight_past_trunks_maps_them_occupied_and_the_beams_free(make_bus, mission) -> None:
-    cfg = load_config(None, {"name": mission, "sim.max_sim_time_s": 16.0, "flight.hold_s": 60.0,
-                             "sim.cmd_timeout_s": 5.0, "forest.width_m": 12.0,
-                             "forest.height_m": 12.0})
+    cfg = load_config(None, {"name": mission, "drones": 1, "sim.max_sim_time_s": 16.0,
+                             "flight.hold_s": 60.0, "sim.cmd_timeout_s": 5.0,
+                             "forest.width_m": 12.0, "forest.height_m": 12.0})
     forest = Forest(12.0, 12.0, TRUNKS, np.zeros((0, 2)), 8.0)
     flight = fly_agents(cfg, make_bus, {"d1": (8.0, 8.0, 1.5)}, forest=forest,
                         coordinator=True)

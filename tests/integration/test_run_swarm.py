@@ -53,7 +53,8 @@ def test_one_drone_flies_to_its_target_and_the_launcher_exits_0(repo_root, tmp_p
 
 def test_a_flight_that_cannot_finish_in_time_fails_naming_the_cause(repo_root, tmp_path,
                                                                     mission) -> None:
-    proc = launch(repo_root, "--goto", "5,5,2", "--time-limit", "3", "--no-dashboard", *NO_TREES,
+    proc = launch(repo_root, "--drones", "1", "--goto", "5,5,2", "--time-limit", "3",
+                  "--no-dashboard", *NO_TREES,
                   "--mission", mission, "--run-dir", str(tmp_path))
     _, err = proc.communicate(timeout=240)
     assert proc.returncode == 3
@@ -96,11 +97,13 @@ def test_bad_options_exit_2_naming_the_field(repo_root, tmp_path, args, message)
 
 SMALL = ("--drones", "2", "--set", "forest.width_m=20", "--set", "forest.height_m=20",
          "--set", "forest.trees=100")
+PERSON_AT = ("--set", "forest.person_x_m=13.5", "--set", "forest.person_y_m=10.5")
 
 
 def test_two_scouts_scan_a_small_forest_completely_and_come_home(repo_root, tmp_path,
                                                                   mission) -> None:
-    proc = launch(repo_root, "--no-dashboard", *SMALL, "--mission", mission,
+    """...and the person lying at a known spot is found, served and relief lands on them."""
+    proc = launch(repo_root, "--no-dashboard", *SMALL, *PERSON_AT, "--mission", mission,
                   "--run-dir", str(tmp_path))
     out, err = proc.communicate(timeout=300)
     assert proc.returncode == 0, err[-3000:]
@@ -110,9 +113,44 @@ def test_two_scouts_scan_a_small_forest_completely_and_come_home(repo_root, tmp_
     assert report["coverage"]["area_fraction"] >= 0.99
     assert report["coverage"]["cells_scanned"] + report["coverage"]["cells_unreachable"] == 49
     assert report["collisions"] == 0
-    assert {d["id"] for d in report["drones"]} == {"d1", "d2"}
-    assert all(d["distance_m"] > 20 and d["cells_scanned"] > 0 for d in report["drones"])
+    scouts = [d for d in report["drones"] if d["role"] == "scout"]
+    assert {d["id"] for d in scouts} == {"d1", "d2"}
+    assert all(d["distance_m"] > 20 and d["cells_scanned"] > 0 for d in scouts)
+    (person,) = report["persons"]
+    assert person["true_position"] == [13.5, 10.5] and person["status"] == "delivered"
+    assert person["found_by"] in ("d1", "d2") and person["position_error_m"] <= 0.5
+    assert person["package_landed"] and person["package_distance_m"] <= 1.0
+    assert person["found_at_s"] <= person["dispatched_at_s"] < person["delivered_at_s"]
+    assert 0.9 < person["flown_over_optimal"] < 1.1 and person["rescue_planned_m"] > 0
     assert report["coverage_time_s"] >= report["lower_bound_s"] > 0
     assert report["planning"]["legs"] > 0 and report["map"]["recall"] >= 0.99
     for drone in ("d1", "d2"):  # home and landed
         assert f"{drone}: landed" in (tmp_path / f"agent-{drone}.log").read_text()
+
+
+def run_rescue(repo_root, tmp_path, mission, *args: str) -> dict:
+    proc = launch(repo_root, "--no-dashboard", "--drones", "2", "--set", "forest.width_m=15",
+                  "--set", "forest.height_m=15", "--set", "forest.trees=40", *args,
+                  "--mission", mission, "--run-dir", str(tmp_path))
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, err[-3000:]
+    return json.loads((tmp_path / "report.json").read_text())
+
+
+def test_two_persons_are_both_served(repo_root, tmp_path, mission) -> None:
+    report = run_rescue(repo_root, tmp_path, mission, "--set", "forest.persons=2")
+    assert report["outcome"] == "complete" and len(report["persons"]) == 2
+    assert all(p["status"] == "delivered" and p["package_distance_m"] <= 1.0
+               for p in report["persons"])
+    assert sorted(report["rescue_order"]) == [1, 2]
+
+
+def test_an_enclosed_person_is_reported_unreachable_and_the_mission_completes(
+        repo_root, tmp_path, mission) -> None:
+    report = run_rescue(repo_root, tmp_path, mission, "--set", "forest.person_x_m=9",
+                        "--set", "forest.person_y_m=7", "--set",
+                        "forest.enclose_first_person=true")
+    assert report["outcome"] == "complete"
+    (person,) = report["persons"]
+    assert person["status"] == "unreachable" and person["reason"]
+    assert person["delivered_at_s"] is None

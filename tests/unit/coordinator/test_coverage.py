@@ -46,3 +46,17 @@ def test_scans_and_verdicts_are_kept_once_and_a_scan_overrules_unreachable() -> 
     for f in range(16):
         cov.mark_scanned(f, "d1", 12.0)
     assert cov.done and cov.pending() == []
+
+
+def test_a_cell_whose_centre_is_walled_in_gets_a_waypoint_on_ground_joined_to_the_base() -> None:
+    blocked = np.zeros(FINE.shape, bool)
+    blocked[65:85, 65:85] = True  # a wall around the centre (7.5, 7.5) of cell (2, 2) ...
+    blocked[67:83, 67:83] = False  # ... free inside, and free ground around it in the cell
+    cov = Coverage(CELLS)
+    marked, moved = cov.judge_reachability(FINE, blocked, BASE)
+    flat = cov.flat((2, 2))
+    assert marked == [] and moved == [flat]
+    x, y = cov.waypoints([flat])[0]
+    assert 6.0 <= x <= 9.0 and 6.0 <= y <= 9.0  # still in the cell
+    assert not (6.5 <= x <= 8.5 and 6.5 <= y <= 8.5)  # outside the wall
+    assert cov.judge_reachability(FINE, blocked, BASE) == ([], [])  # moved once

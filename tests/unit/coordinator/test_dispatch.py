@@ -6,16 +6,17 @@ import numpy as np
 import pytest
 
 from common.config import load_config
-from common.messages import AgentMode, AgentStatus, MissionPhase, Task, TaskKind
+from common.messages import AgentMode, AgentStatus, MissionPhase, PersonReport, Task, TaskKind
 from coordinator.coverage import CellStatus, Coverage
 from coordinator.dispatch import RESEND_S, Dispatcher
 
-HOMES = {"d1": (1.0, 1.0), "d2": (1.6, 1.0), "d3": (1.0, 1.6)}
+HOMES = {"d1": (1.0, 1.0), "d2": (1.6, 1.0), "d3": (1.0, 1.6), "r1": (1.6, 1.6)}
 
 
 def make(allocator: str = "balanced", **overrides) -> Dispatcher:
-    cfg = load_config(overrides={"drones": 3, "forest.width_m": 15.0, "forest.height_m": 15.0,
-                                 "coverage.allocator": allocator, **overrides})
+    cfg = load_config(overrides={"drones": 3, "rescuers": 0, "forest.width_m": 15.0,
+                                 "forest.height_m": 15.0, "coverage.allocator": allocator,
+                                 **overrides})
     return Dispatcher(cfg, Coverage.for_mission(cfg), HOMES)
 
 
@@ -25,8 +26,8 @@ def status(task: Task, progress: int, arrived: bool = False, skipped: tuple[int,
                        task.assignment, progress, skipped)
 
 
-def started(allocator: str = "balanced") -> tuple[Dispatcher, dict[str, Task]]:
-    d = make(allocator)
+def started(allocator: str = "balanced", **overrides) -> tuple[Dispatcher, dict[str, Task]]:
+    d = make(allocator, **overrides)
     d.start(0.0, ["d1", "d2", "d3"])
     return d, {t.drone_id: t for t in d.take_outbox()}
 
@@ -103,3 +104,51 @@ def test_the_time_limit_ends_the_mission_incomplete() -> None:
     d, _ = started()
     d.tick(d.cfg.coverage.time_limit_s + 1)
     assert d.phase is MissionPhase.INCOMPLETE and "25 cells" in d.detail
+
+
+def report(drone: str, x: float, y: float, t: float) -> PersonReport:
+    return PersonReport(drone, int(48 * t), t, (x, y, 0.1))
+
+
+def finish_scan(d: Dispatcher, tasks: dict[str, Task], t: float) -> None:
+    for task in tasks.values():
+        d.on_status(status(task, len(task.cell_array), arrived=True, t=t), t)
+    for tr in d.tracks.values():
+        task = Task("coordinator", tr.drone_id, tr.assignment, TaskKind.RETURN.value,
+                    tr.altitude, np.array([tr.home], "<f4").tobytes(), b"")
+        d.on_status(status(task, 1, arrived=True, mode=AgentMode.LANDED.value, t=t), t)
+
+
+def test_a_person_found_brings_the_rescue_drone_and_the_mission_waits_for_relief() -> None:
+    d, tasks = started(rescuers=1)
+    d.take_outbox()
+    for k in range(5):  # the same person, several frames, two scouts
+        d.on_person(report("d1" if k % 2 else "d2", 7.0 + 0.02 * k, 4.0, 10.0 + k), 10.0 + k)
+    (rescue,) = d.take_outbox()
+    assert rescue.drone_id == "r1" and rescue.kind == TaskKind.RESCUE
+    assert np.allclose(rescue.waypoint_array, [[7.0, 4.0]], atol=0.01)
+    kinds = [e.kind for e in d.take_events()]
+    assert kinds == ["person_found", "rescue_dispatched"]
+    finish_scan(d, tasks, 40.0)
+    assert d.phase is MissionPhase.RETURNING  # a person is still waiting for relief
+    d.on_status(status(rescue, 1, arrived=True, t=45.0), 45.0)
+    (home,) = [t for t in d.take_outbox() if t.drone_id == "r1"]
+    assert home.kind == TaskKind.RETURN and d.persons[0].delivered_at == 45.0
+    d.on_status(status(home, 1, arrived=True, mode=AgentMode.LANDED.value, t=60.0), 60.0)
+    assert d.phase is MissionPhase.COMPLETE and "1 of 1 persons" in d.detail
+
+
+def test_persons_are_served_nearest_first_and_an_unreachable_one_is_reported() -> None:
+    d, _ = started(rescuers=1)
+    d.take_outbox()
+    d.on_person(report("d1", 12.0, 12.0, 5.0), 5.0)  # the rescue drone leaves for this one
+    d.on_person(report("d2", 3.0, 12.0, 6.0), 6.0)
+    d.on_person(report("d3", 11.0, 9.0, 7.0), 7.0)
+    first = d.take_outbox()[-1]
+    d.on_status(status(first, 1, skipped=(0,), detail="enclosed by trunks", t=9.0), 9.0)
+    second = d.take_outbox()[-1]
+    assert np.allclose(second.waypoint_array, [[11.0, 9.0]])  # nearest to (12, 12)
+    assert d.persons[0].status == "unreachable" and d.persons[0].reason == "enclosed by trunks"
+    assert d.rescue_order == [1, 3]
+    d.on_status(status(second, 1, arrived=True, t=12.0), 12.0)
+    assert d.rescue_order == [1, 3, 2]
