@@ -158,7 +158,8 @@ class TaskFlight:
         airborne = here[2] > self.rest_height + AIRBORNE_M and self.mode is not AgentMode.LANDED
         log.info("task %d: %s of %d waypoints at %.1f m", task.assignment, task.kind,
                  len(task.waypoint_array), task.altitude)
-        if task.kind == TaskKind.HOLD:
+        nothing_to_fly = task.kind == TaskKind.SCAN and not len(task.waypoint_array)
+        if task.kind == TaskKind.HOLD or nothing_to_fly:
             if airborne:
                 self._hover_at(np.array(here))
         elif task.kind == TaskKind.LAND:

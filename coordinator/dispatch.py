@@ -227,7 +227,10 @@ class Dispatcher:
             left = track.remaining
             keep = [c for c in left if self.coverage.status[c] == 0]
             if (keep != left or moved_set.intersection(keep)) and not track.finished:
-                self._send(track, TaskKind.SCAN, t, keep)
+                if keep:
+                    self._send(track, TaskKind.SCAN, t, keep)
+                else:  # nothing left to scan: home (below)
+                    track.progress, track.finished = len(track.tour), True
         self._after_progress(t)
 
     def tick(self, t: float) -> None:

@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from common.codec import encode
 from common.config import load_config
-from common.messages import ObstacleReport
+from common.messages import AgentStatus, ObstacleReport, PersonReport
 from coordinator.node import CoordinatorNode
 
 
@@ -95,3 +95,34 @@ def test_random_payloads_never_reach_the_map(make_bus, mission, batch: list[byte
     assert sum(coord.bus.dropped.values()) + valid == len(batch)
     if not valid:
         assert coord.grid.hits.sum() == 0 and coord.grid.misses.sum() == 0
+
+
+def test_hostile_person_reports_and_statuses_leave_the_mission_untouched(make_bus,
+                                                                         mission) -> None:
+    cfg = load_config(None, {"name": mission, "drones": 1, "forest.width_m": 10.0,
+                             "forest.height_m": 10.0, "sim.startup_timeout_s": 0.0})
+    coord = CoordinatorNode(cfg, make_bus("coordinator"))
+    attacker = make_bus("attacker")
+    keys = attacker.keys
+    coord.dispatcher.start(0.0, ["d1"])  # scanning, as after the scout appeared
+    persons = attacker.session.declare_publisher(keys.drone_person("d1"))
+    status = attacker.session.declare_publisher(keys.drone_status("d9"))
+    wait_until(lambda: persons.matching_status.matching and status.matching_status.matching)
+    good = PersonReport("d1", 10, 1.0, (5.0, 5.0, 0.1))
+    for payload in (encode(PersonReport("d1", 10, 1.0, (500.0, 5.0, 0.1))),  # outside
+                    encode(PersonReport("d2", 10, 1.0, (5.0, 5.0, 0.1))),  # not the key's drone
+                    msgpack.packb({**msgpack.unpackb(encode(good)), "position": [1, 2]}),
+                    b"\x93garbage"):
+        persons.put(payload)
+    status.put(encode(AgentStatus("d9", 1, 1.0, "flying", (0.0, 0.0, 3.0), False, "", 1, 0,
+                                  ())))  # no such drone
+    deadline = time.monotonic() + 3.0
+    while time.monotonic() < deadline and sum(coord.bus.dropped.values()) < 5:
+        coord.step(0.01)
+    assert sum(coord.bus.dropped.values()) == 5
+    assert coord.dispatcher.persons == [] and coord.coverage.count(1) == 0
+    persons.put(encode(good))  # and a good one still counts
+    deadline = time.monotonic() + 3.0
+    while time.monotonic() < deadline and not coord.dispatcher.persons:
+        coord.step(0.01)
+    assert len(coord.dispatcher.persons) == 1

@@ -152,3 +152,12 @@ def test_persons_are_served_nearest_first_and_an_unreachable_one_is_reported() -
     assert d.rescue_order == [1, 3]
     d.on_status(status(second, 1, arrived=True, t=12.0), 12.0)
     assert d.rescue_order == [1, 3, 2]
+
+
+def test_a_scout_whose_remaining_cells_all_turn_out_unreachable_goes_home() -> None:
+    d, tasks = started()
+    for cell in tasks["d3"].cell_array.tolist():
+        d.coverage.mark_unreachable(cell, "enclosed by obstacles")
+    d.drop_unreachable(2.0)
+    (home,) = d.take_outbox()
+    assert home.drone_id == "d3" and home.kind == TaskKind.RETURN

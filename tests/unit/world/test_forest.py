@@ -41,3 +41,18 @@ def test_an_impossible_forest_names_the_field() -> None:
     cfg = ForestConfig(width_m=5, height_m=5, trees=500)
     with pytest.raises(ConfigError, match=r"forest\.trees"):
         forest(0, cfg)
+
+
+def test_a_person_can_be_placed_and_ringed_by_trunks_no_drone_fits_between() -> None:
+    cfg = load_config(None, {"forest.person_x_m": 9.0, "forest.person_y_m": 7.0,
+                             "forest.enclose_first_person": True, "forest.width_m": 15.0,
+                             "forest.height_m": 15.0, "forest.trees": 40}).forest
+    ringed = forest(3, cfg)
+    assert ringed.persons[0].tolist() == [9.0, 7.0] and len(ringed.trees) > 40
+    d = np.hypot(*(ringed.trees[:, :2] - [9.0, 7.0]).T)
+    ring = ringed.trees[np.isclose(d, 2.0)]
+    angles = np.sort(np.arctan2(ring[:, 1] - 7.0, ring[:, 0] - 9.0))
+    gaps = 2.0 * np.diff(np.concatenate([angles, angles[:1] + 2 * np.pi])) - 2 * ring[0, 2]
+    assert gaps.max() < 2 * 0.25 + 0.01  # closed to a drone inflated by 0.25 m
+    others = ringed.trees[~np.isclose(d, 2.0)]
+    assert (np.hypot(*(others[:, :2] - [9.0, 7.0]).T) - others[:, 2] > 2.2).all()
