@@ -448,6 +448,7 @@ class MissionEventKind(StrEnum):
     RELIEF_DELIVERED = "relief_delivered"
     PERSON_UNREACHABLE = "person_unreachable"
     CELL_UNREACHABLE = "cell_unreachable"
+    DRONE_LOST = "drone_lost"
 
 
 @dataclass(frozen=True, slots=True)

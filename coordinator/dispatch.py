@@ -51,6 +51,7 @@ class Track:
     mode: str = AgentMode.IDLE.value
     cells_scanned: int = 0
     at: tuple[float, float] | None = None  # where it is headed or was last sent [m; world]
+    lost: bool = False  # its agent vanished: it gets nothing more
     person: Person | None = None  # the person a rescue drone is on its way to
 
     @property
@@ -82,6 +83,8 @@ class Dispatcher:
         self.rescuers = {r: Track(r, cfg.altitude(cfg.drones + i), homes[r])
                          for i, r in enumerate(cfg.rescuer_ids)}
         self.persons: list[Person] = []
+        self.scouts = list(cfg.drone_ids)  # as at the start (a scout may become a rescuer)
+        self.taken_over: dict[str, str] = {}  # lost rescue drone -> the scout that took over
         self.rescue_order: list[int] = []  # person ids in the order they were dispatched
         self.events: list[MissionEvent] = []
         self.phase = MissionPhase.WAITING
@@ -199,8 +202,8 @@ class Dispatcher:
         to the nearest waiting person; one done with its person and with nobody waiting goes
         home."""
         for track in self.rescuers.values():
-            if track.kind is TaskKind.RESCUE and not track.finished:
-                continue  # on its way to a person
+            if track.lost or (track.kind is TaskKind.RESCUE and not track.finished):
+                continue  # gone, or on its way to a person
             person = next_person(self.persons, track.at or track.home)
             if person is not None:
                 person.status, person.rescuer, person.dispatched_at = (
@@ -218,6 +221,82 @@ class Dispatcher:
 
     def _waiting(self) -> bool:
         return any(p.status is PersonStatus.FOUND for p in self.persons)
+
+    def track(self, drone: str) -> Track | None:
+        """The record of any drone, scout or rescue drone."""
+        return self.tracks.get(drone) or self.rescuers.get(drone)
+
+    def drone_lost(self, drone: str, t: float) -> None:
+        """A drone's agent is gone. A scout's cells left are split anew among the others; a
+        rescue drone's person waits again and, with no rescue drone left, the scout nearest to
+        it becomes one (its own cells split among the other scouts)."""
+        if drone in self.rescuers:
+            self._rescuer_lost(drone, t)
+            return
+        track = self.tracks.get(drone)
+        if track is None or track.lost or self.phase.final:
+            return
+        left = track.remaining
+        track.lost, track.kind, track.tour, track.progress = True, None, [], 0
+        self._event(t, MissionEventKind.DRONE_LOST, drone,
+                    detail=f"{drone} lost with {len(left)} cells left; re-splitting")
+        if self.phase is MissionPhase.SCANNING:
+            self._resplit(t, left)
+        self._after_progress(t)
+
+    def _rescuer_lost(self, drone: str, t: float) -> None:
+        track = self.rescuers[drone]
+        if track.lost or self.phase.final:
+            return
+        person, track.person = track.person, None
+        track.lost, track.kind = True, None
+        if person is not None and person.status is PersonStatus.DISPATCHED:
+            person.status, person.rescuer, person.dispatched_at = PersonStatus.FOUND, "", None
+        self._event(t, MissionEventKind.DRONE_LOST, drone, person,
+                    f"rescue drone {drone} lost" + (f" on its way to person {person.id}"
+                                                    if person else ""))
+        scouts = [tr for tr in self.tracks.values() if not tr.lost]
+        if not any(not r.lost for r in self.rescuers.values()) and scouts and (
+                self._waiting() or self.phase is MissionPhase.SCANNING):
+            target = person.position[:2] if person else np.asarray(track.home)
+            pick = min(scouts, key=lambda tr: float(np.hypot(*(np.asarray(self._position(tr))
+                                                                 - target))))
+            left = pick.remaining
+            pick.at = self._position(pick)
+            pick.kind, pick.tour, pick.progress = None, [], 0
+            del self.tracks[pick.drone_id]
+            self.rescuers[pick.drone_id] = pick
+            self.taken_over[drone] = pick.drone_id
+            log.info("scout %s takes the rescue over from %s", pick.drone_id, drone)
+            if self.phase is MissionPhase.SCANNING:
+                self._resplit(t, left)
+        self._serve(t)
+        self._after_progress(t)
+
+    def _position(self, track: Track) -> tuple[float, float]:
+        """Where a scout is, as far as the coordinator knows: its last cell passed."""
+        if track.kind is TaskKind.SCAN and track.progress > 0:
+            x, y = self.coverage.waypoints([track.tour[track.progress - 1]])[0]
+            return float(x), float(y)
+        return track.at or track.home
+
+    def _resplit(self, t: float, extra: list[int]) -> None:
+        """Split ``extra`` and every cell still on a tour among the scouts not lost."""
+        active = [tr for tr in self.tracks.values() if not tr.lost]
+        pool = list(dict.fromkeys(extra + [c for tr in active for c in tr.remaining]))
+        pool = [c for c in pool if self.coverage.status[c] == 0]
+        if not active:
+            self._finish(MissionPhase.ABORTED, f"every scout lost, {len(pool)} cells left")
+            return
+        starts = {tr.drone_id: self._position(tr) for tr in active}
+        tours = balanced_tours([self.coverage.cell_id(c) for c in pool], starts,
+                               self.cfg.coverage.cell_m)
+        for tr in active:
+            tour = [self.coverage.flat(c) for c in tours[tr.drone_id]]
+            if tour and tour != tr.remaining:
+                tr.at = starts[tr.drone_id]
+                self._send(tr, TaskKind.SCAN, t, tour)
+        log.info("re-split %d cells: %s", len(pool), {d: len(v) for d, v in tours.items()})
 
     def drop_unreachable(self, t: float, moved: list[int] | None = None) -> None:
         """Cells found unreachable that are still on a tour: send that tour again without them;

@@ -169,7 +169,7 @@ class CoordinatorNode:
             elif item[0] == "person":
                 self._on_person(item[1], item[2])
             elif item[0] == "alive":
-                (self.present.add if item[2] else self.present.discard)(item[1])
+                self._on_alive(item[1], item[2])
             elif item[1].kind == EventKind.STOPPED:
                 self.world_stopped = True
         due = self.sim_time >= self._next_update or self.world_stopped
@@ -178,6 +178,15 @@ class CoordinatorNode:
         self._snapshots.answer(lambda _params: self.snapshot())
         if self.dispatch:
             self._run_mission()
+
+    def _on_alive(self, drone: str, up: bool) -> None:
+        if up:
+            self.present.add(drone)
+            return
+        self.present.discard(drone)
+        if self.dispatcher.phase is not MissionPhase.WAITING:
+            log.warning("agent %s is gone (liveliness token withdrawn)", drone)
+            self.dispatcher.drone_lost(drone, self.sim_time)
 
     def _on_person(self, key: str, report: PersonReport) -> None:
         x, y, z = report.position
@@ -295,11 +304,13 @@ class CoordinatorNode:
                 "unreachable": {str(list(c.cell_id(f))): why for f, why in c.reasons.items()},
                 "persons": [p.record() for p in d.persons],
                 "rescue_order": d.rescue_order,
-                "rescuers": {tr.drone_id: {"altitude_m": tr.altitude, "tasks": tr.assignment}
-                             for tr in d.rescuers.values()},
+                "rescuers": {tr.drone_id: {"altitude_m": tr.altitude, "tasks": tr.assignment,
+                                           "lost": tr.lost}
+                             for tr in d.rescuers.values() if tr.drone_id not in d.scouts},
+                "taken_over": d.taken_over,
                 "drones": {tr.drone_id: {"altitude_m": tr.altitude,
                                          "cells_scanned": tr.cells_scanned,
-                                         "tasks": tr.assignment,
+                                         "tasks": tr.assignment, "lost": tr.lost,
                                          "tours": [[list(c.cell_id(f)) for f in tour]
                                                    for tour in d.tours[tr.drone_id]]}
-                           for tr in d.tracks.values()}}
+                           for tr in map(d.track, d.scouts) if tr is not None}}

@@ -195,7 +195,9 @@ class Progress:
 
 
 def watch_mission(sup: Supervisor, children: list[Child]) -> int:
-    """Wait until every child has exited; the first that fails stops the watch, named."""
+    """Wait until every child has exited. A world, coordinator or router that fails stops the
+    watch, named; an agent that dies is named and the mission goes on without it (the
+    coordinator hands its cells to the others; the outcome decides the exit status)."""
     progress = Progress(next((c.log for c in children if c.role == "coordinator"), None))
     running = list(children)
     while running:
@@ -205,10 +207,15 @@ def watch_mission(sup: Supervisor, children: list[Child]) -> int:
             if code is None:
                 continue
             running.remove(c)
-            if code != EXIT_OK:
-                print(f"launcher: {c.name} failed: {describe_exit(code)}; see {c.log}\n"
-                      f"{tail(c.log)}", file=sys.stderr)
-                return EXIT_TIMEOUT if code == EXIT_TIMEOUT else EXIT_FAILED
+            if code == EXIT_OK:
+                continue
+            if c.role == "agent":
+                print(f"launcher: {c.name} died: {describe_exit(code)}; the mission goes on "
+                      f"without it (see {c.log})", file=sys.stderr, flush=True)
+                continue
+            print(f"launcher: {c.name} failed: {describe_exit(code)}; see {c.log}\n"
+                  f"{tail(c.log)}", file=sys.stderr)
+            return EXIT_TIMEOUT if code == EXIT_TIMEOUT else EXIT_FAILED
         time.sleep(0.1)
     progress.poll()
     return EXIT_OK

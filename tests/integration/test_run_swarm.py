@@ -154,3 +154,29 @@ def test_an_enclosed_person_is_reported_unreachable_and_the_mission_completes(
     (person,) = report["persons"]
     assert person["status"] == "unreachable" and person["reason"]
     assert person["delivered_at_s"] is None
+
+
+def test_a_scout_killed_mid_mission_is_replaced_and_the_scan_still_completes(
+        repo_root, tmp_path, mission) -> None:
+    proc = launch(repo_root, "--no-dashboard", *SMALL, "--mission", mission,
+                  "--run-dir", str(tmp_path))
+    coordinator_log = tmp_path / "coordinator.log"
+
+    def scanned() -> int:
+        lines = [x for x in coordinator_log.read_text().splitlines() if "cells scanned" in x] \
+            if coordinator_log.exists() else []
+        return int(lines[-1].split(" s sim, ")[1].split("/")[0]) if lines else 0
+
+    wait_for(lambda: scanned() >= 6, 120, "a few cells scanned")
+    victim = next(p for p in json.loads((tmp_path / "processes.json").read_text())
+                  if p["id"] == "d2")
+    os.kill(victim["pid"], signal.SIGKILL)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, err[-3000:]
+    assert "agent-d2 died" in err and "killed" in err
+    log = coordinator_log.read_text()
+    assert "d2 is gone" in log and "re-split" in log
+    assert "failsafe d2" in (tmp_path / "world.log").read_text()  # the world lands it
+    report = json.loads((tmp_path / "report.json").read_text())
+    assert report["outcome"] == "complete" and report["coverage"]["area_fraction"] >= 0.99
+    assert report["coverage"]["cells_scanned"] + report["coverage"]["cells_unreachable"] == 49

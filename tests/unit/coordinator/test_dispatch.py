@@ -161,3 +161,44 @@ def test_a_scout_whose_remaining_cells_all_turn_out_unreachable_goes_home() -> N
     d.drop_unreachable(2.0)
     (home,) = d.take_outbox()
     assert home.drone_id == "d3" and home.kind == TaskKind.RETURN
+
+
+def test_a_lost_scouts_cells_are_split_among_the_others_exactly() -> None:
+    d, tasks = started()
+    d.on_status(status(tasks["d1"], 2, t=5.0), 5.0)
+    d.on_status(status(tasks["d2"], 3, t=5.0), 5.0)
+    left = {c for tr in d.tracks.values() for c in tr.remaining}
+    d.drone_lost("d3", 6.0)
+    new = {t.drone_id: t for t in d.take_outbox()}
+    assert set(new) == {"d1", "d2"} and all(t.kind == TaskKind.SCAN for t in new.values())
+    cells = [c for t in new.values() for c in t.cell_array.tolist()]
+    assert sorted(cells) == sorted(left)  # what was left, each cell once
+    assert [e.kind for e in d.take_events()] == ["drone_lost"]
+    for t in new.values():  # the survivors finish and go home: the mission completes
+        d.on_status(status(t, len(t.cell_array), arrived=True, t=50.0), 50.0)
+    for tr in d.tracks.values():
+        if not tr.lost:
+            task = Task("coordinator", tr.drone_id, tr.assignment, TaskKind.RETURN.value,
+                        tr.altitude, np.array([tr.home], "<f4").tobytes(), b"")
+            d.on_status(status(task, 1, arrived=True, mode=AgentMode.LANDED.value, t=60.0), 60.0)
+    assert d.coverage.done and d.phase is MissionPhase.COMPLETE
+
+
+def test_with_the_rescue_drone_lost_the_nearest_scout_takes_the_person_over() -> None:
+    d, tasks = started(rescuers=1)
+    d.take_outbox()
+    for drone in ("d1", "d2", "d3"):
+        d.on_status(status(tasks[drone], 1, t=5.0), 5.0)
+    d.on_person(report("d2", 12.0, 12.0, 6.0), 6.0)
+    d.take_outbox()
+    before = {c for tr in d.tracks.values() for c in tr.remaining}
+    d.drone_lost("r1", 8.0)
+    out = d.take_outbox()
+    rescue = [t for t in out if t.kind == TaskKind.RESCUE]
+    assert len(rescue) == 1 and np.allclose(rescue[0].waypoint_array, [[12.0, 12.0]])
+    taker = rescue[0].drone_id
+    assert d.taken_over == {"r1": taker} and d.persons[0].rescuer == taker
+    rescanned = {c for t in out if t.kind == TaskKind.SCAN for c in t.cell_array.tolist()}
+    kept = {c for tr in d.tracks.values() for c in tr.remaining}
+    assert kept == before and rescanned <= kept  # the taker's cells went to the others
+    assert taker not in d.tracks and "drone_lost" in [e.kind for e in d.take_events()]
