@@ -155,8 +155,8 @@ class Dispatcher:
             self._on_rescuer(self.rescuers[status.sender], status, t)
             return
         track = self.tracks.get(status.sender)
-        if track is None:
-            return
+        if track is None or track.lost:
+            return  # a lost drone claims nothing until it is given work anew
         track.mode = status.mode
         if status.assignment != track.assignment or track.kind is None:
             return
@@ -177,6 +177,8 @@ class Dispatcher:
         self._after_progress(t)
 
     def _on_rescuer(self, track: Track, status: AgentStatus, t: float) -> None:
+        if track.lost:
+            return
         track.mode = status.mode
         if status.assignment != track.assignment or track.kind is None:
             return
@@ -242,6 +244,23 @@ class Dispatcher:
                     detail=f"{drone} lost with {len(left)} cells left; re-splitting")
         if self.phase is MissionPhase.SCANNING:
             self._resplit(t, left)
+        self._after_progress(t)
+
+    def drone_back(self, drone: str, t: float) -> None:
+        """A drone counted lost answers again: it joins anew, with a new assignment (statuses
+        about its old one change nothing)."""
+        track = self.track(drone)
+        if track is None or not track.lost or self.phase.final:
+            return
+        track.lost = False
+        log.info("%s is back: given work anew", drone)
+        if drone in self.rescuers:
+            self._serve(t)
+        elif self.phase is MissionPhase.SCANNING:
+            self._resplit(t, [])
+        if track.kind is None:  # nothing for it: home
+            track.at = track.home
+            self._send(track, TaskKind.RETURN, t, waypoints=np.array([track.home]))
         self._after_progress(t)
 
     def _rescuer_lost(self, drone: str, t: float) -> None:

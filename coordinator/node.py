@@ -172,12 +172,25 @@ class CoordinatorNode:
                 self._on_alive(item[1], item[2])
             elif item[1].kind == EventKind.STOPPED:
                 self.world_stopped = True
+            else:
+                self._on_world_event(item[1])
         due = self.sim_time >= self._next_update or self.world_stopped
         if due and self.publish_update() is not None:
             self._next_update = self.sim_time + 1.0 / self.cfg.map.update_hz
         self._snapshots.answer(lambda _params: self.snapshot())
         if self.dispatch:
             self._run_mission()
+
+    def _on_world_event(self, event: WorldEvent) -> None:
+        """A stalled agent (the world stopped waiting for it) counts as lost until it answers
+        again; then it is given work anew (its old assignment stays fenced off)."""
+        if not self.dispatch or self.dispatcher.phase is MissionPhase.WAITING:
+            return
+        if event.kind == EventKind.AGENT_SILENT:
+            log.warning("agent %s stalled: %s", event.drone_id, event.detail)
+            self.dispatcher.drone_lost(event.drone_id, event.sim_time)
+        elif event.kind == EventKind.AGENT_BACK:
+            self.dispatcher.drone_back(event.drone_id, event.sim_time)
 
     def _on_alive(self, drone: str, up: bool) -> None:
         if up:

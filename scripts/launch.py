@@ -200,8 +200,17 @@ def watch_mission(sup: Supervisor, children: list[Child]) -> int:
     coordinator hands its cells to the others; the outcome decides the exit status)."""
     progress = Progress(next((c.log for c in children if c.role == "coordinator"), None))
     running = list(children)
+    ended: float | None = None  # when the world and the coordinator had both exited
     while running:
         progress.poll()
+        if ended is None and all(c.role == "agent" for c in running):
+            ended = time.monotonic()
+        if ended is not None and time.monotonic() - ended > GRACE_S:
+            names = ", ".join(c.name for c in running)
+            print(f"launcher: the mission is over but {names} did not exit; stopping it",
+                  file=sys.stderr, flush=True)
+            sup.stop_all()
+            break
         for c in list(running):
             code = c.proc.poll() if c.proc else None
             if code is None:

@@ -180,3 +180,30 @@ def test_a_scout_killed_mid_mission_is_replaced_and_the_scan_still_completes(
     report = json.loads((tmp_path / "report.json").read_text())
     assert report["outcome"] == "complete" and report["coverage"]["area_fraction"] >= 0.99
     assert report["coverage"]["cells_scanned"] + report["coverage"]["cells_unreachable"] == 49
+
+
+def test_a_stalled_scout_is_worked_around_and_taken_back_when_it_resumes(
+        repo_root, tmp_path, mission) -> None:
+    proc = launch(repo_root, "--no-dashboard", *SMALL, "--mission", mission,
+                  "--run-dir", str(tmp_path))
+    coordinator_log = tmp_path / "coordinator.log"
+
+    def logged(text: str) -> bool:
+        return coordinator_log.exists() and text in coordinator_log.read_text()
+
+    wait_for(lambda: logged("2/49 cells scanned") or logged("3/49 cells scanned")
+             or logged("4/49 cells scanned"), 120, "the scan to get going")
+    victim = next(p for p in json.loads((tmp_path / "processes.json").read_text())
+                  if p["id"] == "d2")
+    os.kill(victim["pid"], signal.SIGSTOP)  # its Zenoh threads stop too, its token stays
+    try:
+        wait_for(lambda: logged("agent d2 stalled") and logged("re-split"), 60,
+                 "the stall to be noticed")
+        time.sleep(2.0)
+    finally:
+        os.kill(victim["pid"], signal.SIGCONT)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, err[-3000:]
+    assert logged("d2 is back")
+    report = json.loads((tmp_path / "report.json").read_text())
+    assert report["outcome"] == "complete" and report["coverage"]["area_fraction"] >= 0.99

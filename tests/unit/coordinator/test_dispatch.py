@@ -202,3 +202,19 @@ def test_with_the_rescue_drone_lost_the_nearest_scout_takes_the_person_over() ->
     kept = {c for tr in d.tracks.values() for c in tr.remaining}
     assert kept == before and rescanned <= kept  # the taker's cells went to the others
     assert taker not in d.tracks and "drone_lost" in [e.kind for e in d.take_events()]
+
+
+def test_a_stalled_scout_is_fenced_off_and_joins_anew_when_it_is_back() -> None:
+    d, tasks = started()
+    d.drone_lost("d2", 5.0)  # stalled: its cells go to the others
+    d.take_outbox()
+    old = tasks["d2"]
+    d.on_status(status(old, 4, t=6.0), 6.0)  # a stale claim on its old tour
+    assert d.coverage.count(CellStatus.SCANNED) == 0
+    d.drone_back("d2", 7.0)
+    new = {t.drone_id: t for t in d.take_outbox()}
+    assert "d2" in new and new["d2"].assignment > old.assignment
+    cells = [c for t in new.values() for c in t.cell_array.tolist()]
+    untouched = [c for drone, t in tasks.items() if drone not in new
+                 for c in t.cell_array.tolist()]
+    assert sorted(cells + untouched) == list(range(25))  # still every cell exactly once
