@@ -86,6 +86,9 @@ def test_a_signal_stops_every_process_it_started(repo_root, tmp_path, mission, s
     (["--goto", "100,5,2"], "--goto: (100.0, 5.0) is outside the 30 x 30 m area"),
     (["--set", "forest.radius_min_m=0.5"], "forest.radius_min_m: 0.5 is larger than"),
     (["--layout", "mesh"], "invalid choice"),
+    (["--allocator", "dfs"], "coverage.allocator: 'dfs' is not one of balanced, bfs"),
+    (["--set", "coverage.altitude_m=1.0"], "coverage.altitude_m: at 1.0 m the detector sees"),
+    (["--seed", "-1"], "seed: -1 is outside the allowed range"),
 ])
 def test_bad_options_exit_2_naming_the_field(repo_root, tmp_path, args, message) -> None:
     proc = launch(repo_root, *args, "--no-dashboard", "--run-dir", str(tmp_path))
