@@ -210,3 +210,24 @@ def test_a_stalled_scout_is_worked_around_and_taken_back_when_it_resumes(
     assert logged("d2 is back")
     report = json.loads((tmp_path / "report.json").read_text())
     assert report["outcome"] == "complete" and report["coverage"]["area_fraction"] >= 0.99
+
+
+def test_with_the_rescue_drone_killed_on_its_way_a_scout_delivers_the_relief(
+        repo_root, tmp_path, mission) -> None:
+    proc = launch(repo_root, "--no-dashboard", *SMALL, *PERSON_AT, "--mission", mission,
+                  "--run-dir", str(tmp_path))
+    coordinator_log = tmp_path / "coordinator.log"
+    wait_for(lambda: coordinator_log.exists()
+             and "event rescue_dispatched r1" in coordinator_log.read_text(), 180,
+             "the rescue drone to be sent")
+    victim = next(p for p in json.loads((tmp_path / "processes.json").read_text())
+                  if p["id"] == "r1")
+    os.kill(victim["pid"], signal.SIGKILL)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, err[-3000:]
+    assert "takes the rescue over from r1" in coordinator_log.read_text()
+    report = json.loads((tmp_path / "report.json").read_text())
+    (person,) = report["persons"]
+    assert person["status"] == "delivered" and person["rescuer"] in ("d1", "d2")
+    assert person["package_landed"] and person["package_distance_m"] <= 1.0
+    assert report["outcome"] == "complete" and report["coverage"]["area_fraction"] >= 0.99
