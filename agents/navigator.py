@@ -86,7 +86,7 @@ class Navigator:
     attempts: int = 0  # failed attempts at the last leg that failed
     replans: int = 0
     plans: list[Plan] = field(default_factory=list)
-    planning_ms: list[float] = field(default_factory=list)  # CPU time of each RRT* leg
+    planning_ms: list[float] = field(default_factory=list)  # thread CPU time of each planned leg
     first_path_m: float | None = None  # length of the first path accepted
     _grid: BlockedGrid | None = None  # what paths are checked against
     _plan_grid: BlockedGrid | None = None  # what paths are planned on: a little more inflated
@@ -257,11 +257,11 @@ class Navigator:
                 leg = [cur, goal]
                 self.plans.append(Plan(leg, math.dist(cur, goal), 0, 1, 0, Tree()))
             elif goal is not None and self.any_angle:
-                t0 = time.perf_counter()  # on the checked map: the shortest path hugs it
+                t0 = time.thread_time()  # on the checked map: the shortest path hugs it
                 check = self._grid if self._grid is not None and not self._grid.blocked(*cur) \
                     and not self._grid.blocked(*goal) else grid
                 leg = shortest_path(check, cur, goal)
-                self.planning_ms.append(1e3 * (time.perf_counter() - t0))
+                self.planning_ms.append(1e3 * (time.thread_time() - t0))
                 if leg is not None:
                     self.plans.append(Plan(leg, path_length(leg), 0, len(leg), 0, Tree()))
                     log.info("shortest leg to goal %d: %.2f m: %s", k, path_length(leg),
@@ -317,13 +317,13 @@ class Navigator:
         """Run ``job``, adding up the CPU time of its slices into ``planning_ms``."""
         spent = 0.0
         while True:
-            t0 = time.perf_counter()
+            t0 = time.thread_time()
             try:
                 next(job)
             except StopIteration as done:
-                self.planning_ms.append(1e3 * (spent + time.perf_counter() - t0))
+                self.planning_ms.append(1e3 * (spent + time.thread_time() - t0))
                 return done.value
-            spent += time.perf_counter() - t0
+            spent += time.thread_time() - t0
             yield
 
     def _accept(self, legs: _Legs, xy: np.ndarray) -> None:

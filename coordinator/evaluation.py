@@ -97,6 +97,7 @@ def planning_figures(run_dir: Path) -> dict:
 
 
 MATCH_M = 1.5  # a person found this near a true one is that one
+ARRIVE_SLACK_M = 0.05  # a trajectory sampled at 4 Hz may first show the arrival this far out
 
 
 def _flown(track: np.ndarray, t0: float, t1: float) -> float:
@@ -110,12 +111,23 @@ def _at(track: np.ndarray, t: float) -> np.ndarray:
     return track[int(np.argmin(np.abs(track[:, 0] - t))), 1:3]
 
 
+def _arrival(track: np.ndarray, t0: float, target: tuple[float, float], radius: float) -> float:
+    """The first sim time from ``t0`` on at which a trajectory comes within ``radius`` [m] of
+    ``target`` horizontally (the end of the trajectory if never)."""
+    later = track[track[:, 0] >= t0]
+    near = np.hypot(later[:, 1] - target[0], later[:, 2] - target[1]) <= radius
+    return float(later[int(np.argmax(near)), 0]) if near.any() else float(track[-1, 0])
+
+
 def rescue_figures(truth: dict, found: list[dict], packages: list[dict],
                    rescues: list[dict], tracks: dict[str, np.ndarray],
-                   inflation: float) -> list[dict]:
+                   inflation: float, arrive_m: float = 0.5) -> list[dict]:
     """One entry per true person: found when and by whom, how well placed, when served, where
-    the package landed, the rescue path flown and planned against the exact optimum from where
-    the rescue drone started (``coordinator.optimal``, on the true trunks inflated alike)."""
+    the package landed, the rescue path flown (from dispatch until the rescue drone is within
+    ``arrive_m`` of where it was sent, plus the straight remainder to the person; not the hover
+    and descent over them) and planned
+    against the exact optimum from where the rescue drone started (``coordinator.optimal``, on
+    the true trunks inflated alike)."""
     from coordinator.optimal import shortest_path
 
     trees = np.asarray(truth["trees"], float).reshape(-1, 3)
@@ -145,7 +157,11 @@ def rescue_figures(truth: dict, found: list[dict], packages: list[dict],
             entry["package_landed"] = k["landed_at_s"] is not None
             entry["package_distance_m"] = round(math.dist(k["position"][:2], (x, y)), 3)
         start = _at(track, f["dispatched_at_s"])
-        flown = _flown(track, f["dispatched_at_s"], f["delivered_at_s"])
+        goal = (float(f["position"][0]), float(f["position"][1]))
+        arrived = min(_arrival(track, f["dispatched_at_s"], goal, arrive_m + ARRIVE_SLACK_M),
+                      f["delivered_at_s"])
+        rest = math.dist(_at(track, arrived), (x, y))  # the straight remainder to the person
+        flown = _flown(track, f["dispatched_at_s"], arrived) + rest
         best = shortest_path(trees, (float(start[0]), float(start[1])), (x, y), inflation,
                              bounds)
         plans = [r for r in rescues if math.dist(r["target"], f["position"][:2]) < 0.2]
@@ -203,7 +219,8 @@ def evaluate_run(run_dir: Path, wall_s: float | None = None) -> dict:
                    for r in json.loads(path.read_text()).get("rescues", [])]
         report["persons"] = rescue_figures(
             truth, mission.get("persons", []), world.get("packages", []), rescues,
-            {d: tracks[d] for d in tracks.files}, mission.get("inflation_m", 0.25))
+            {d: tracks[d] for d in tracks.files}, mission.get("inflation_m", 0.25),
+            mission.get("rescue_arrive_m", 0.5))
         report["rescue_order"] = mission.get("rescue_order", [])
     report.update(
         collisions=sum(len(d["collisions"]) for d in world["drones"].values()),

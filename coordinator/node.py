@@ -311,6 +311,7 @@ class CoordinatorNode:
                 "coverage_time_s": d.coverage_time_s,
                 "cell_m": self.cfg.coverage.cell_m, "speed_mps": self.cfg.coverage.speed_mps,
                 "inflation_m": self.cfg.planning.inflation_m,
+                "rescue_arrive_m": self.cfg.rescue.arrive_radius_m,
                 "grid": [c.geometry.nx, c.geometry.ny],
                 "cells_total": c.total, "cells_scanned": c.count(CellStatus.SCANNED),
                 "cells_unreachable": c.count(CellStatus.UNREACHABLE),

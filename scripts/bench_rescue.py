@@ -2,13 +2,15 @@
 the default mission (3 scouts, 1 rescue drone, 1 person, 30 m x 30 m, 200 trees), and the
 rescue planner alone on the shared forest problems.
 
-    .venv/bin/python scripts/bench_rescue.py [--seeds 0 1 2 3 4] [--reuse DIR] [--out FILE]
+    .venv/bin/python scripts/bench_rescue.py [--seeds 0 1 2 3 4] [--reuse DIR] [--fresh]
+        [--out FILE]
 
 Per mission: time from the first sighting to delivery [sim s], the reported position's error,
 the package's landing distance, the flown rescue path over the exact optimum
 (``coordinator.optimal``), the planned path over it, and the rescue drone's planning CPU time.
-A run directory ``DIR/n3-balanced-s<seed>`` (as ``bench_coverage.py`` leaves them) is reused when
-it holds a report. The planner part: ``agents.shortest.shortest_path`` on every S1 problem of
+A run directory ``DIR/n3-balanced-s<seed>`` (as ``bench_coverage.py`` leaves them) or one of
+this script's earlier runs is reused (judged again) when it holds a report. The planner part:
+``agents.shortest.shortest_path`` on every S1 problem of
 ``../shared/benchmarks/planning/forest_problems.json`` (0.1 m grid, 0.25 m inflation).
 """
 
@@ -30,28 +32,34 @@ sys.path.insert(0, str(ROOT))
 from agents.occupancy import blocked_from_circles  # noqa: E402
 from agents.shortest import path_length, shortest_path  # noqa: E402
 from common.grid import GridGeometry  # noqa: E402
+from coordinator.evaluation import evaluate_run  # noqa: E402
 
 PROBLEMS = ROOT.parent / "shared" / "benchmarks" / "planning" / "forest_problems.json"
 RUNS = Path("/tmp/bench_rescue")
 
 
-def mission(seed: int, reuse: Path | None) -> tuple[dict, Path]:
-    """The report of the default mission with ``seed`` (reused or run now)."""
-    if reuse is not None and (reuse / f"n3-balanced-s{seed}" / "report.json").exists():
-        run_dir = reuse / f"n3-balanced-s{seed}"
-    else:
-        run_dir = RUNS / f"s{seed}"
-        subprocess.run(["rm", "-rf", str(run_dir)], check=True)
-        subprocess.run([str(ROOT / "scripts" / "run_swarm.sh"), "--no-dashboard", "--seed",
-                        str(seed), "--mission", f"benchrescue-{seed}", "--run-dir", str(run_dir)],
-                       capture_output=True, text=True, cwd=ROOT)
+def mission(seed: int, reuse: Path | None, fresh: bool = False) -> tuple[dict, Path]:
+    """The report of the default mission with ``seed``: a run found (under ``reuse`` or this
+    script's own directory) is judged again with the current evaluation, else (or if
+    ``fresh``) one is run."""
+    found = [d for d in ((reuse / f"n3-balanced-s{seed}") if reuse else None, RUNS / f"s{seed}")
+             if not fresh and d is not None and (d / "report.json").exists()]
+    if found:
+        run_dir = found[0]
+        old = json.loads((run_dir / "report.json").read_text())
+        return evaluate_run(run_dir, old.get("wall_time_s")), run_dir
+    run_dir = RUNS / f"s{seed}"
+    subprocess.run(["rm", "-rf", str(run_dir)], check=True)
+    subprocess.run([str(ROOT / "scripts" / "run_swarm.sh"), "--no-dashboard", "--seed",
+                    str(seed), "--mission", f"benchrescue-{seed}", "--run-dir", str(run_dir)],
+                   capture_output=True, text=True, cwd=ROOT)
     return json.loads((run_dir / "report.json").read_text()), run_dir
 
 
-def mission_rows(seeds: list[int], reuse: Path | None) -> list[dict]:
+def mission_rows(seeds: list[int], reuse: Path | None, fresh: bool) -> list[dict]:
     rows = []
     for seed in seeds:
-        report, run_dir = mission(seed, reuse)
+        report, run_dir = mission(seed, reuse, fresh)
         rescuer = json.loads((run_dir / "agent_r1.json").read_text())
         for p in report.get("persons", []):
             row = {"seed": seed, "outcome": report.get("outcome"), "status": p["status"],
@@ -98,6 +106,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
     parser.add_argument("--reuse", type=Path, default=Path("/tmp/bench_coverage"),
                         help="reuse bench_coverage.py's 3-drone runs found here")
+    parser.add_argument("--fresh", action="store_true", help="run every mission anew")
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "figures" /
                         "bench_rescue.json")
     args = parser.parse_args(argv)
@@ -108,7 +117,7 @@ def main(argv: list[str] | None = None) -> int:
         ms = [r["cpu_ms"] for r in planner]
         print(f"planner on S1: length/optimal median {statistics.median(ratios):.4f}, max "
               f"{max(ratios):.4f}; CPU median {statistics.median(ms):.1f} ms, max {max(ms):.1f}")
-    rows = mission_rows(args.seeds, args.reuse)
+    rows = mission_rows(args.seeds, args.reuse, args.fresh)
     done = [r for r in rows if r["status"] == "delivered"]
 
     def med(field: str) -> float | None:
