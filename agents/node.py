@@ -148,18 +148,20 @@ class AgentNode:
         """Publish the status every ``STATUS_EVERY`` frames, at the end of a goto flight and
         whenever the task's progress or mode changes."""
         fl = self.flight
+        goto = isinstance(fl, GotoFlight)
+        now = (0, 0, fl.mode, fl.done) if goto else (fl.assignment, fl.progress, fl.mode,
+                                                     fl.arrived)
+        if state.frame % STATUS_EVERY != 0 and now == self._reported:
+            return
+        self._reported = now
         if isinstance(fl, GotoFlight):
-            now = (0, 0, fl.mode, fl.done)
             status = AgentStatus(self.drone_id, state.frame, state.sim_time, fl.mode.value,
                                  fl.target, fl.arrived, fl.unreachable, 0, 0, ())
         else:
-            now = (fl.assignment, fl.progress, fl.mode, fl.arrived)
             status = AgentStatus(self.drone_id, state.frame, state.sim_time, fl.mode.value,
                                  fl.target, fl.arrived, fl.detail, fl.assignment, fl.progress,
                                  fl.skipped)
-        if state.frame % STATUS_EVERY == 0 or now != self._reported:
-            self._reported = now
-            self._status.put(status)
+        self._status.put(status)
 
     def take_task(self, task: Task) -> None:
         """Validate the coordinator's task (the codec checked its form) and hand it on."""

@@ -447,7 +447,6 @@ class MissionEventKind(StrEnum):
     RESCUE_DISPATCHED = "rescue_dispatched"
     RELIEF_DELIVERED = "relief_delivered"
     PERSON_UNREACHABLE = "person_unreachable"
-    CELL_UNREACHABLE = "cell_unreachable"
     DRONE_LOST = "drone_lost"
 
 

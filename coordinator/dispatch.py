@@ -17,7 +17,6 @@ import numpy as np
 
 from common.config import MissionConfig
 from common.messages import (
-    AgentMode,
     AgentStatus,
     MissionEvent,
     MissionEventKind,
@@ -48,7 +47,6 @@ class Track:
     sent_at: float = -1e9  # sim time [s] the current task was last sent
     acknowledged: bool = False
     finished: bool = False  # the current task is done
-    mode: str = AgentMode.IDLE.value
     cells_scanned: int = 0
     at: tuple[float, float] | None = None  # where it is headed or was last sent [m; world]
     lost: bool = False  # its agent vanished: it gets nothing more
@@ -157,7 +155,6 @@ class Dispatcher:
         track = self.tracks.get(status.sender)
         if track is None or track.lost:
             return  # a lost drone claims nothing until it is given work anew
-        track.mode = status.mode
         if status.assignment != track.assignment or track.kind is None:
             return
         track.acknowledged = True
@@ -179,7 +176,6 @@ class Dispatcher:
     def _on_rescuer(self, track: Track, status: AgentStatus, t: float) -> None:
         if track.lost:
             return
-        track.mode = status.mode
         if status.assignment != track.assignment or track.kind is None:
             return
         track.acknowledged = True

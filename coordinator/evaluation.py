@@ -14,6 +14,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from common.grid import Cell, GridGeometry
+from coordinator.optimal import shortest_path
 
 PRECISION_CELLS = 2  # an occupied cell this many cells from a trunk's skin still counts
 
@@ -128,8 +129,6 @@ def rescue_figures(truth: dict, found: list[dict], packages: list[dict],
     and descent over them) and planned
     against the exact optimum from where the rescue drone started (``coordinator.optimal``, on
     the true trunks inflated alike)."""
-    from coordinator.optimal import shortest_path
-
     trees = np.asarray(truth["trees"], float).reshape(-1, 3)
     bounds = (0.0, 0.0, float(truth["width_m"]), float(truth["height_m"]))
     out = []

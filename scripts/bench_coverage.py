@@ -4,6 +4,9 @@ counts, both allocators and several seeds of the default scenario.
     .venv/bin/python scripts/bench_coverage.py [--drones 1 2 3 5] [--allocators balanced bfs]
         [--seeds 0 1 2] [--out docs/figures] [--figure]
 
+``--allocation-only`` times the two allocators alone (pure; 10 x 10 cells of 3 m, every drone
+at the base corner) and exits.
+
 Per run: coverage time [sim s] against the lower bound A_free / (N * W * v) (W: the sweep's
 swath, the cell width; v: the cruise speed), wall time, overlap (free area seen by two or more
 detectors), collisions, coverage. Writes ``bench_coverage.json`` and, with ``--figure``, the
@@ -113,6 +116,23 @@ def figures(rows: list[dict], summary: list[dict], out: Path) -> None:
         fig1(Path(first["run_dir"]), out / "fig1_map_paths.png")
 
 
+def allocation_times(drones: list[int], repeats: int = 5) -> None:
+    """CPU time [ms] of one allocation of the default grid, best of ``repeats``."""
+    sys.path.insert(0, str(ROOT))
+    from coordinator.dispatch import allocate
+
+    cells = [(c, r) for c in range(10) for r in range(10)]
+    for allocator in ("balanced", "bfs"):
+        for n in drones:
+            starts = {f"d{i + 1}": (1.0, 1.0) for i in range(n)}
+            best = float("inf")
+            for _ in range(repeats):
+                t0 = time.process_time()
+                allocate(allocator, cells, starts, (10, 10), 3.0)
+                best = min(best, time.process_time() - t0)
+            print(f"{allocator:8s} N={n}: {1e3 * best:.1f} ms CPU per allocation")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--drones", type=int, nargs="+", default=[1, 2, 3, 5])
@@ -122,7 +142,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--time-limit", type=float, default=1500.0, metavar="SIM_S")
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "figures")
     parser.add_argument("--figure", action="store_true")
+    parser.add_argument("--allocation-only", action="store_true",
+                        help="time the allocators alone and exit")
     args = parser.parse_args(argv)
+    if args.allocation_only:
+        allocation_times(args.drones)
+        return 0
     RUNS.mkdir(parents=True, exist_ok=True)
     args.out.mkdir(parents=True, exist_ok=True)
     plan = [(n, a, s) for a in args.allocators for n in args.drones for s in args.seeds]

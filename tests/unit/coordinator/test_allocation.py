@@ -3,8 +3,6 @@ makespan-balanced allocator that replaces it."""
 
 from __future__ import annotations
 
-import time
-
 import networkx as nx
 import numpy as np
 import pytest
@@ -215,10 +213,3 @@ def test_far_apart_starts_each_take_the_cells_near_them() -> None:
         first = tours[drone][0]
         assert np.hypot(*np.subtract(starts[drone], ((first[0] + 0.5) * 3, (first[1] + 0.5) * 3))) \
             < CELL_M
-
-
-def test_ten_by_ten_with_five_drones_is_quick() -> None:
-    """Measured, not asserted: about 0.1-0.2 s."""
-    t0 = time.perf_counter()
-    balanced_tours(GRID, clustered(5), CELL_M)
-    print(f"10 x 10, 5 drones: {time.perf_counter() - t0:.3f} s")
