@@ -155,12 +155,13 @@ class AgentNode:
             return
         self._reported = now
         if isinstance(fl, GotoFlight):
+            replans = fl.navigator.replans if fl.navigator is not None else 0
             status = AgentStatus(self.drone_id, state.frame, state.sim_time, fl.mode.value,
-                                 fl.target, fl.arrived, fl.unreachable, 0, 0, ())
+                                 fl.target, fl.arrived, fl.unreachable, 0, 0, (), replans)
         else:
             status = AgentStatus(self.drone_id, state.frame, state.sim_time, fl.mode.value,
                                  fl.target, fl.arrived, fl.detail, fl.assignment, fl.progress,
-                                 fl.skipped)
+                                 fl.skipped, fl.planning_totals()["replans"])
         self._status.put(status)
 
     def take_task(self, task: Task) -> None:

@@ -104,9 +104,10 @@ class AgentStatus:
     """An agent's progress: mode, target [m; world], whether it has arrived there, and why not
     if it cannot (``detail``, empty otherwise). On a task (``assignment`` > 0, 0 before any):
     ``progress`` waypoints of that task are behind it, passed or given up; ``skipped`` lists the
-    indices of those given up (``detail`` says why the last one was)."""
+    indices of those given up (``detail`` says why the last one was). ``replans`` counts the
+    agent's replans so far over the whole mission."""
 
-    SCHEMA: ClassVar[int] = 2
+    SCHEMA: ClassVar[int] = 3
     KEY_ID_FIELD: ClassVar[str] = "sender"
 
     sender: str
@@ -119,12 +120,15 @@ class AgentStatus:
     assignment: int
     progress: int
     skipped: tuple[int, ...]
+    replans: int
 
     def check(self) -> None:
         _check_frame(self.frame)
         AgentMode(self.mode)
         if self.assignment < 0 or self.progress < 0 or any(k < 0 for k in self.skipped):
             raise ValueError("negative assignment, progress or skipped index")
+        if self.replans < 0:
+            raise ValueError(f"replans {self.replans} < 0")
         if any(k >= self.progress for k in self.skipped):
             raise ValueError("a skipped waypoint lies ahead of the progress")
 
@@ -204,9 +208,12 @@ class MissionPhase(StrEnum):
 @dataclass(frozen=True, slots=True)
 class MissionStatus:
     """The coordinator's view of the mission at ``sim_time`` [s]: its phase and the coverage
-    grid's cell counts; ``detail`` gives the reason of a final phase."""
+    grid: cell counts, and ``cell_states`` one uint8 per cell, row-major from the base corner
+    (0 pending, 1 scanned, 2 unreachable; ``coordinator.coverage.CellStatus``). Per scout in
+    ``drones`` the cells it scanned (``drone_cells``); persons found and served so far;
+    ``detail`` gives the reason of a final phase."""
 
-    SCHEMA: ClassVar[int] = 1
+    SCHEMA: ClassVar[int] = 2
     KEY_ID_FIELD: ClassVar[str] = ""
 
     sender: str
@@ -216,11 +223,34 @@ class MissionStatus:
     cells_scanned: int
     cells_unreachable: int
     detail: str
+    cell_states: bytes
+    drones: tuple[str, ...]
+    drone_cells: tuple[int, ...]
+    persons_found: int
+    persons_served: int
 
     def check(self) -> None:
         MissionPhase(self.phase)
         if not 0 <= self.cells_scanned + self.cells_unreachable <= self.cells_total:
             raise ValueError("cell counts do not add up")
+        states = self.cell_array
+        if len(states) != self.cells_total or (states > 2).any():
+            raise ValueError(f"cell_states: {len(states)} states for {self.cells_total} cells, "
+                             "each 0, 1 or 2")
+        if (int((states == 1).sum()), int((states == 2).sum())) != (self.cells_scanned,
+                                                                     self.cells_unreachable):
+            raise ValueError("cell_states disagree with the cell counts")
+        if len(self.drones) != len(self.drone_cells) or any(not valid_name(d)
+                                                             for d in self.drones):
+            raise ValueError("drones and drone_cells differ in length or hold a bad id")
+        if any(n < 0 for n in self.drone_cells) or sum(self.drone_cells) > self.cells_scanned:
+            raise ValueError("drone_cells negative or more than the cells scanned")
+        if not 0 <= self.persons_served <= self.persons_found:
+            raise ValueError("persons served exceed persons found, or negative")
+
+    @property
+    def cell_array(self) -> np.ndarray:
+        return _array(self.cell_states, "u1", "cell_states")
 
 
 class EventKind(StrEnum):
@@ -448,6 +478,7 @@ class MissionEventKind(StrEnum):
     RELIEF_DELIVERED = "relief_delivered"
     PERSON_UNREACHABLE = "person_unreachable"
     DRONE_LOST = "drone_lost"
+    CELL_UNREACHABLE = "cell_unreachable"  # ``position``: the cell's centre; why in ``detail``
 
 
 @dataclass(frozen=True, slots=True)

@@ -124,6 +124,15 @@ class Dispatcher:
         self.events.append(MissionEvent("coordinator", t, kind.value, drone,
                                         person.id if person else 0, where, detail))  # type: ignore[arg-type]
 
+    def cell_unreachable(self, t: float, flat: int, why: str) -> None:
+        """Announce that coverage cell ``flat`` was judged unreachable (``why``)."""
+        x, y = self.coverage.geometry.centers(np.array([flat]))[0]
+        log.info("event %s %s %s", MissionEventKind.CELL_UNREACHABLE.value, flat, why)
+        cell = self.coverage.cell_id(flat)
+        self.events.append(MissionEvent("coordinator", t, MissionEventKind.CELL_UNREACHABLE.value,
+                                        "", 0, (float(x), float(y), 0.0),
+                                        f"cell {cell}: {why}"[:1000]))
+
     def on_person(self, report: PersonReport, t: float) -> None:
         """A scout saw a person: merge it with those known; a new one is served."""
         person, new = merge_report(self.persons, report.position, report.sender, t,

@@ -256,6 +256,7 @@ class CoordinatorNode:
         found, moved = self.coverage.judge_reachability(self.geometry, flags, BASE_XY)
         for flat, why in found:
             log.info("cell %s unreachable: %s", self.coverage.cell_id(flat), why)
+            self.dispatcher.cell_unreachable(t, flat, why)
         for flat in moved:
             log.info("cell %s: waypoint moved to %s, the nearest ground joined to the base",
                      self.coverage.cell_id(flat), self.coverage.moved[flat])
@@ -264,9 +265,12 @@ class CoordinatorNode:
 
     def mission_status(self) -> MissionStatus:
         c, d = self.coverage, self.dispatcher
+        by = Counter(c.scanned_by.values())
+        served = sum(not p.status.open for p in d.persons)
         return MissionStatus("coordinator", self.sim_time, d.phase.value, c.total,
                              c.count(CellStatus.SCANNED), c.count(CellStatus.UNREACHABLE),
-                             d.detail)
+                             d.detail, c.status.tobytes(), tuple(d.scouts),
+                             tuple(by.get(s, 0) for s in d.scouts), len(d.persons), served)
 
     def run(self, stop: threading.Event) -> None:
         """Until the world stops (or ``stop``); with dispatch, the mission's end stops the world:

@@ -115,7 +115,7 @@ def test_hostile_person_reports_and_statuses_leave_the_mission_untouched(make_bu
                     b"\x93garbage"):
         persons.put(payload)
     status.put(encode(AgentStatus("d9", 1, 1.0, "flying", (0.0, 0.0, 3.0), False, "", 1, 0,
-                                  ())))  # no such drone
+                                  (), 0)))  # no such drone
     deadline = time.monotonic() + 3.0
     while time.monotonic() < deadline and sum(coord.bus.dropped.values()) < 5:
         coord.step(0.01)

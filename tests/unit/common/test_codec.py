@@ -49,17 +49,22 @@ MESSAGES = {
         mode=st.sampled_from([m.value for m in AgentMode]), target=vec3, arrived=st.booleans(),
         detail=st.text(max_size=50), assignment=st.integers(0, 2**31), progress=st.just(progress),
         skipped=st.lists(st.integers(0, max(progress - 1, 0)), max_size=progress,
-                         unique=True).map(tuple))),
+                         unique=True).map(tuple), replans=st.integers(0, 1000))),
     Task: st.integers(0, 20).flatmap(lambda n: st.builds(
         Task, sender=st.just("coordinator"), drone_id=ids, assignment=st.integers(1, 2**31),
         kind=st.just(TaskKind.SCAN.value), altitude=st.floats(0.5, 100),
         waypoints=st.just(np.linspace(0, 30, 2 * n).astype("<f4").tobytes()),
         cells=st.just(np.arange(n, dtype="<u4").tobytes()))),
-    MissionStatus: st.integers(0, 100).flatmap(lambda total: st.builds(
-        MissionStatus, sender=st.just("coordinator"), sim_time=times,
-        phase=st.sampled_from([p.value for p in MissionPhase]), cells_total=st.just(total),
-        cells_scanned=st.integers(0, total // 2), cells_unreachable=st.integers(0, total // 2),
-        detail=st.text(max_size=50))),
+    MissionStatus: st.lists(st.integers(0, 2), max_size=100).flatmap(
+        lambda cells: st.lists(ids, max_size=4, unique=True).flatmap(
+            lambda drones: st.integers(0, 5).flatmap(lambda found: st.builds(
+                MissionStatus, sender=st.just("coordinator"), sim_time=times,
+                phase=st.sampled_from([p.value for p in MissionPhase]),
+                cells_total=st.just(len(cells)), cells_scanned=st.just(cells.count(1)),
+                cells_unreachable=st.just(cells.count(2)), detail=st.text(max_size=50),
+                cell_states=st.just(bytes(cells)), drones=st.just(tuple(drones)),
+                drone_cells=st.just(tuple([0] * len(drones))), persons_found=st.just(found),
+                persons_served=st.integers(0, found))))),
     WorldEvent: st.builds(WorldEvent, sender=st.just("world"), frame=frames, sim_time=times,
                           kind=st.sampled_from([k.value for k in EventKind]), drone_id=ids,
                           detail=st.text(max_size=200)),

@@ -23,7 +23,7 @@ def make(allocator: str = "balanced", **overrides) -> Dispatcher:
 def status(task: Task, progress: int, arrived: bool = False, skipped: tuple[int, ...] = (),
            t: float = 1.0, mode: str = AgentMode.FLYING.value, detail: str = "") -> AgentStatus:
     return AgentStatus(task.drone_id, int(t * 48), t, mode, (0.0, 0.0, 3.0), arrived, detail,
-                       task.assignment, progress, skipped)
+                       task.assignment, progress, skipped, 0)
 
 
 def started(allocator: str = "balanced", **overrides) -> tuple[Dispatcher, dict[str, Task]]:
@@ -60,7 +60,7 @@ def test_a_status_about_an_older_task_moves_nothing() -> None:
     old = tasks["d1"]
     d.drop_unreachable(0.0)  # nothing changed: no new task
     assert d.take_outbox() == []
-    stale = AgentStatus("d1", 48, 1.0, "flying", (0.0, 0.0, 3.0), False, "", 0, 5, ())
+    stale = AgentStatus("d1", 48, 1.0, "flying", (0.0, 0.0, 3.0), False, "", 0, 5, (), 0)
     d.on_status(stale, 1.0)
     assert d.coverage.count(CellStatus.SCANNED) == 0 and d.tracks["d1"].assignment == 1
     d.tick(1.0 + RESEND_S + 0.1)  # never acknowledged: sent again, same assignment
