@@ -264,7 +264,8 @@ class AgentNode:
             totals = {"legs": len(nav.plans) if nav else 0, "replans": nav.replans if nav else 0,
                       "skipped": len(nav.skipped) if nav else 0}
         return {"drone_id": self.drone_id, "planning_ms": [round(v, 3) for v in ms], **totals,
-                "rescues": rescues, "bus_dropped": dict(self.bus.dropped)}
+                "rescues": rescues, "bus_dropped": dict(self.bus.dropped),
+                "bus_sent": dict(self.bus.sent)}
 
     def run(self, stop: threading.Event) -> Outcome:
         """Fly until landed after arriving, the sim-time limit, the world's loss, or ``stop``;

@@ -83,13 +83,20 @@ def zenoh_config(cfg: BusConfig) -> zenoh.Config:
 
 
 class Publisher:
-    """Publishes messages of one key."""
+    """Publishes messages of one key, counting them in ``sent`` (shared per session)."""
 
-    def __init__(self, pub: zenoh.Publisher) -> None:
+    def __init__(self, pub: zenoh.Publisher, key: str, sent: Counter[str]) -> None:
         self._pub = pub
+        self._key = key
+        self._sent = sent
 
     def put(self, msg: Any) -> None:
-        self._pub.put(encode(msg))
+        self.put_raw(encode(msg))
+
+    def put_raw(self, payload: bytes) -> None:
+        """Publish an already encoded payload (a replayed recording)."""
+        self._pub.put(payload)
+        self._sent[self._key] += 1
 
 
 class Bus:
@@ -99,6 +106,7 @@ class Bus:
         self.keys = keys
         self.name = name
         self.dropped: Counter[str] = Counter()
+        self.sent: Counter[str] = Counter()  # messages published, per key
         self._lock = threading.Lock()
         self.session = zenoh.open(zenoh_config(cfg))
 
@@ -116,7 +124,7 @@ class Bus:
         cc = zenoh.CongestionControl.BLOCK if reliable else zenoh.CongestionControl.DROP
         return Publisher(self.session.declare_publisher(
             key, encoding=zenoh.Encoding("application/msgpack"), congestion_control=cc,
-            express=True))
+            express=True), key, self.sent)
 
     def subscribe(self, key_expr: str, cls: type[T], sink: Callable[[str, T], None]) -> None:
         """Deliver every valid ``cls`` message on ``key_expr`` as ``sink(key, msg)``."""
@@ -140,6 +148,17 @@ class Bus:
 
         # run on Zenoh's network thread: no extra Python thread per subscriber, one hand-over
         # less per message (measured +25 % lockstep speed), and it never blocks interpreter exit
+        self.session.declare_subscriber(key_expr,
+                                        zenoh.handlers.Callback(on_sample, indirect=False))
+
+    def subscribe_raw(self, key_expr: str, sink: Callable[[str, bytes], None]) -> None:
+        """Deliver every payload put on ``key_expr``, undecoded, as ``sink(key, payload)``
+        (for the recorder, which keeps what the bus carried, valid or not)."""
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            if sample.kind == zenoh.SampleKind.PUT:
+                sink(str(sample.key_expr), sample.payload.to_bytes())
+
         self.session.declare_subscriber(key_expr,
                                         zenoh.handlers.Callback(on_sample, indirect=False))
 

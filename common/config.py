@@ -8,6 +8,7 @@ naming the field. Nothing below a process's ``__main__`` reads files or argv.
 
 from __future__ import annotations
 
+import json
 import math
 import tomllib
 import typing
@@ -339,14 +340,18 @@ def _merge(base: dict[str, Any], top: dict[str, Any]) -> dict[str, Any]:
 
 def load_config(path: Path | None = None,
                 overrides: typing.Mapping[str, Any] | None = None) -> MissionConfig:
-    """Read ``path`` (TOML, optional), apply dotted ``overrides`` and validate."""
+    """Read ``path`` (TOML, or JSON when it ends in ``.json``, as a run directory's
+    ``mission.json``; optional), apply dotted ``overrides`` and validate."""
     table: dict[str, Any] = {}
     if path is not None:
         try:
-            table = tomllib.loads(Path(path).read_text())
+            text = Path(path).read_text()
+            table = json.loads(text) if Path(path).suffix == ".json" else tomllib.loads(text)
         except OSError as exc:
             raise ConfigError(f"config file {path}: {exc.strerror}") from None
-        except tomllib.TOMLDecodeError as exc:
+        except (tomllib.TOMLDecodeError, json.JSONDecodeError) as exc:
             raise ConfigError(f"config file {path}: {exc}") from None
+        if not isinstance(table, dict):
+            raise ConfigError(f"config file {path}: not a table of fields")
     table = _merge(table, _nest(overrides or {}))
     return build(MissionConfig, table)

@@ -28,6 +28,11 @@ class Keys:
     def prefix(self) -> str:
         return f"{ROOT}/{self.mission}"
 
+    @property
+    def everything(self) -> str:
+        """Key expression matching every key of the mission."""
+        return f"{self.prefix}/**"
+
     def drone_state(self, drone_id: str) -> str:
         return f"{self.prefix}/drone/{drone_id}/state"
 

@@ -55,11 +55,19 @@ def map_quality(geometry: GridGeometry, states: np.ndarray, trees: np.ndarray,
 
 def ground_coverage(run_dir: Path, cell_m: float, unreachable: list[tuple[int, int]],
                     width: float, height: float) -> dict[str, float]:
-    """Coverage from what the detectors saw (the world's ``coverage.npz``): the fraction of the
-    free ground in reachable coverage cells that some detector saw, and the overlap."""
+    """``coverage_of`` what the world's detectors saw (its ``coverage.npz``)."""
     saved = np.load(run_dir / "coverage.npz")
-    seen_by, free = saved["seen_by"], saved["free"].astype(bool)
-    res = float(saved["resolution"])
+    return coverage_of(saved["seen_by"], saved["free"].astype(bool), float(saved["resolution"]),
+                       cell_m, unreachable, width, height)
+
+
+def coverage_of(seen_by: np.ndarray, free: np.ndarray, res: float, cell_m: float,
+                unreachable: list[tuple[int, int]], width: float, height: float
+                ) -> dict[str, float]:
+    """The fraction of the free ground in reachable coverage cells that some detector saw, and
+    the overlap. ``seen_by`` (ny, nx) holds per ground raster point (``res`` [m] apart) the bit
+    mask of the drones that saw it; ``free`` marks the points outside trunks; ``unreachable``
+    lists coverage cells (col, row) of ``cell_m`` [m]."""
     ny, nx = free.shape
     xs, ys = (np.arange(nx) + 0.5) * res, (np.arange(ny) + 0.5) * res
     cells = GridGeometry(width, height, cell_m)
@@ -226,8 +234,20 @@ def evaluate_run(run_dir: Path, wall_s: float | None = None) -> dict:
         drones=list(drones.values()),
         map=map_quality(geometry, saved["states"], trees, np.asarray(world["trunks_hit"], int)),
         planning=planning_figures(run_dir),
-        bus={"dropped": {"coordinator": coord.get("bus_dropped", {}),
-                         "world": world.get("bus_dropped", {}),
-                         **{p.stem: json.loads(p.read_text()).get("bus_dropped", {})
-                            for p in sorted(run_dir.glob("agent_*.json"))}}})
+        bus=bus_figures(run_dir, world, coord))
     return report
+
+
+def bus_figures(run_dir: Path, world: dict, coord: dict) -> dict:
+    """Per process the messages it dropped (per subscription) and sent (per key), and what
+    the recorder wrote (per key; absent without a recording)."""
+    results = {"coordinator": coord, "world": world,
+               **{p.stem: json.loads(p.read_text()) for p in sorted(run_dir.glob("agent_*.json"))}}
+    out = {"dropped": {k: v.get("bus_dropped", {}) for k, v in results.items()},
+           "sent": {k: v.get("bus_sent", {}) for k, v in results.items()}}
+    recorder = run_dir / "recorder_results.json"
+    if recorder.exists():
+        rec = json.loads(recorder.read_text())
+        out["recorded"] = {"file": "recording.mcap", "messages": rec["messages"],
+                           "per_key": rec["per_key"]}
+    return out

@@ -300,7 +300,7 @@ class CoordinatorNode:
         out = {"sim_time_s": self.sim_time, "reports": dict(self.reports),
                "map_updates": self.seq, "map_update_bytes": self.update_bytes,
                "merge_ms_median": merge_ms[len(merge_ms) // 2] if merge_ms else math.nan,
-               "bus_dropped": dict(self.bus.dropped)}
+               "bus_dropped": dict(self.bus.dropped), "bus_sent": dict(self.bus.sent)}
         if self.dispatch:
             out["mission"] = self.mission_record()
         return out

@@ -22,7 +22,7 @@ import socket
 import subprocess
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from datetime import datetime
 from enum import StrEnum
 from pathlib import Path
@@ -46,6 +46,9 @@ from common.process import (  # noqa: E402
     EXIT_USAGE,
 )
 from coordinator.evaluation import evaluate_run  # noqa: E402
+from coordinator.figures import write_figures  # noqa: E402
+from coordinator.recorder import READY as RECORDER_READY  # noqa: E402
+from coordinator.summary import write_summary  # noqa: E402
 
 GRACE_S = 5.0
 TARGET_SPACING_M = 0.5  # drone i flies to --goto + (i * spacing, 0, 0)
@@ -61,6 +64,10 @@ class Layout(StrEnum):
     ROUTER = "router"  # a router process, every other process its client
 
 
+MISSION_ROLES = ("world", "coordinator", "agent")  # the others serve or watch the mission
+READY_TIMEOUT_S = 20.0
+
+
 @dataclass
 class Child:
     role: str
@@ -68,6 +75,7 @@ class Child:
     argv: list[str]
     proc: subprocess.Popen | None = field(default=None, repr=False)
     log: Path | None = None
+    foreground: bool = False  # its standard output is the launcher's (the dashboard)
 
     @property
     def name(self) -> str:
@@ -92,17 +100,24 @@ def bus_args(layout: Layout, port: int, hub: bool) -> list[str]:
 
 def plan_children(cfg: MissionConfig, mission_args: list[str],
                   goto: tuple[float, float, float] | None, layout: Layout, port: int,
-                  gui: bool = False, run_dir: Path | None = None) -> list[Child]:
-    """The processes of one mission, in start order (``goto`` None: the coverage mission)."""
+                  gui: bool = False, run_dir: Path | None = None,
+                  dashboard: bool = False) -> list[Child]:
+    """The processes of one mission, in start order (``goto`` None: the coverage mission).
+    With a run directory the recorder comes first (in the peer layout it is the hub the others
+    join, so that it hears the mission from its first message); the dashboard comes last."""
     into = ["--run-dir", str(run_dir)] if run_dir else []
     py = [sys.executable, "-m"]
     children = []
     if layout is Layout.ROUTER:
         children.append(Child("router", "router", [*py, "common.router", "--listen",
                                                     f"tcp/127.0.0.1:{port}"]))
+    if run_dir is not None:
+        children.append(Child("recorder", "recorder", [
+            *py, "coordinator.recorder", *mission_args, *into,
+            *bus_args(layout, port, hub=True)]))
     children.append(Child("world", "world", [*py, "world", *mission_args,
                                              *(["--gui"] if gui else []), *into,
-                                             *bus_args(layout, port, hub=True)]))
+                                             *bus_args(layout, port, hub=run_dir is None)]))
     children.append(Child("coordinator", "coordinator", [
         *py, "coordinator", *mission_args, *into, *(["--no-dispatch"] if goto else []),
         *bus_args(layout, port, False)]))
@@ -113,6 +128,10 @@ def plan_children(cfg: MissionConfig, mission_args: list[str],
         children.append(Child("agent", drone, [*py, "agents", "--id", drone, *flight,
                                                *mission_args, *into,
                                                *bus_args(layout, port, False)]))
+    if dashboard:
+        children.append(Child("dashboard", "dashboard", [
+            *py, "coordinator.dashboard", *mission_args, *bus_args(layout, port, False)],
+            foreground=True))
     return children
 
 
@@ -133,11 +152,37 @@ class Supervisor:
     def start(self, child: Child) -> None:
         child.log = self.run_dir / f"{child.name}.log"
         with child.log.open("wb") as out:
-            child.proc = subprocess.Popen(child.argv, stdout=out, stderr=subprocess.STDOUT,
+            child.proc = subprocess.Popen(child.argv, stdout=None if child.foreground else out,
+                                          stderr=out if child.foreground else subprocess.STDOUT,
                                           stdin=subprocess.DEVNULL, cwd=ROOT,
                                           preexec_fn=_die_with_parent)
         self.children.append(child)
         self._write_manifest()
+
+    def wait_ready(self, child: Child, line: str, timeout: float = READY_TIMEOUT_S) -> bool:
+        """Wait until ``child`` has logged ``line`` (False if it exits or the time is up)."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if child.log and line in child.log.read_text(errors="replace"):
+                return True
+            if child.proc and child.proc.poll() is not None:
+                return False
+            time.sleep(0.05)
+        return False
+
+    def stop(self, child: Child, wait_s: float = 0.0) -> None:
+        """Let ``child`` end by itself for ``wait_s``, then SIGTERM it (SIGKILL after grace)."""
+        if child.proc is None:
+            return
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            child.proc.wait(wait_s)
+        if child.proc.poll() is None:
+            child.proc.send_signal(signal.SIGTERM)
+            try:
+                child.proc.wait(GRACE_S)
+            except subprocess.TimeoutExpired:
+                child.proc.kill()
+                child.proc.wait()
 
     def _write_manifest(self) -> None:
         rows = [{"role": c.role, "id": c.id, "pid": c.proc.pid if c.proc else None,
@@ -194,28 +239,34 @@ class Progress:
                 print("launcher: " + line.split("progress: ", 1)[1], flush=True)
 
 
-def watch_mission(sup: Supervisor, children: list[Child]) -> int:
-    """Wait until every child has exited. A world, coordinator or router that fails stops the
-    watch, named; an agent that dies is named and the mission goes on without it (the
-    coordinator hands its cells to the others; the outcome decides the exit status)."""
-    progress = Progress(next((c.log for c in children if c.role == "coordinator"), None))
-    running = list(children)
+def watch_mission(sup: Supervisor, children: list[Child], echo: bool = True) -> int:
+    """Wait until every mission child (world, coordinator, agents) has exited; ``echo`` repeats
+    the coordinator's progress lines. A world, coordinator, router or recorder that fails stops
+    the watch, named; an agent that dies is named and the mission goes on without it (the
+    coordinator hands its cells to the others; the outcome decides the exit status), and so
+    does a dashboard that stops."""
+    progress = Progress(next((c.log for c in children if c.role == "coordinator"), None)
+                        if echo else None)
+    watched = [c for c in children if c.role != "dashboard"]
+    dashboards = [c for c in children if c.role == "dashboard"]
     ended: float | None = None  # when the world and the coordinator had both exited
-    while running:
+    while any(c.role in MISSION_ROLES for c in watched):
         progress.poll()
-        if ended is None and all(c.role == "agent" for c in running):
+        if ended is None and not any(c.role in ("world", "coordinator") for c in watched):
             ended = time.monotonic()
         if ended is not None and time.monotonic() - ended > GRACE_S:
-            names = ", ".join(c.name for c in running)
+            names = ", ".join(c.name for c in watched if c.role == "agent")
             print(f"launcher: the mission is over but {names} did not exit; stopping it",
                   file=sys.stderr, flush=True)
-            sup.stop_all()
+            for c in watched:
+                if c.role == "agent":
+                    sup.stop(c)
             break
-        for c in list(running):
+        for c in list(watched):
             code = c.proc.poll() if c.proc else None
             if code is None:
                 continue
-            running.remove(c)
+            watched.remove(c)
             if code == EXIT_OK:
                 continue
             if c.role == "agent":
@@ -225,6 +276,13 @@ def watch_mission(sup: Supervisor, children: list[Child]) -> int:
             print(f"launcher: {c.name} failed: {describe_exit(code)}; see {c.log}\n"
                   f"{tail(c.log)}", file=sys.stderr)
             return EXIT_TIMEOUT if code == EXIT_TIMEOUT else EXIT_FAILED
+        for c in list(dashboards):
+            code = c.proc.poll() if c.proc else None
+            if code is not None:
+                dashboards.remove(c)
+                if code != EXIT_OK:
+                    print(f"launcher: the dashboard stopped: {describe_exit(code)}; the "
+                          f"mission goes on (see {c.log})", file=sys.stderr, flush=True)
         time.sleep(0.1)
     progress.poll()
     return EXIT_OK
@@ -233,7 +291,7 @@ def watch_mission(sup: Supervisor, children: list[Child]) -> int:
 def watch(sup: Supervisor, children: list[Child]) -> int:
     """Wait until every agent is done or something fails; return the launcher's exit status."""
     agents = [c for c in children if c.role == "agent"]
-    others = [c for c in children if c.role != "agent"]
+    others = [c for c in children if c.role not in ("agent", "dashboard")]
     done: set[str] = set()
     while len(done) < len(agents):
         for c in agents:
@@ -309,6 +367,7 @@ def main(argv: list[str] | None = None) -> int:
     stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
     run_dir = args.run_dir or ROOT / "runs" / f"{stamp}-{cfg.name}"
     run_dir.mkdir(parents=True, exist_ok=True)
+    write_json(run_dir / "mission.json", asdict(cfg))  # the whole configuration, as run
     what = f"goto {args.goto}" if args.goto else f"scan with the {cfg.coverage.allocator} allocator"
     print(f"launcher: mission {cfg.name!r}, {cfg.drones} drone(s), {what}, "
           f"run directory {run_dir}", flush=True)
@@ -325,12 +384,21 @@ def main(argv: list[str] | None = None) -> int:
     code = EXIT_FAILED
     try:
         children = plan_children(cfg, forwarded, args.goto, Layout(args.layout), free_port(),
-                                 args.gui, run_dir)
+                                 args.gui, run_dir, dashboard=not args.no_dashboard)
         for child in children:
             sup.start(child)
+            if child.role == "recorder" and not sup.wait_ready(child, RECORDER_READY):
+                print(f"launcher: the recorder did not start; see {child.log}\n"
+                      f"{tail(child.log)}", file=sys.stderr)
+                return EXIT_FAILED
         print("launcher: started " + ", ".join(f"{c.name} ({c.proc.pid})" for c in children
-                                               if c.proc))
-        code = watch(sup, children) if args.goto else watch_mission(sup, children)
+                                               if c.proc), flush=True)
+        code = (watch(sup, children) if args.goto
+                else watch_mission(sup, children, echo=args.no_dashboard))
+        for role, wait_s in (("dashboard", GRACE_S), ("recorder", 0.0)):
+            for child in children:
+                if child.role == role:
+                    sup.stop(child, wait_s)  # the dashboard ends by itself once it saw the end
     except KeyboardInterrupt:
         print(f"launcher: {signal.Signals(interrupted[0]).name if interrupted else 'interrupt'}"
               "; stopping every process", file=sys.stderr)
@@ -341,6 +409,8 @@ def main(argv: list[str] | None = None) -> int:
         sup.stop_all()
     if code == EXIT_OK:
         report = write_report(run_dir, time.monotonic() - wall0)
+        if report is not None:
+            write_figures_and_summary(run_dir, report)
         outcome = report.get("outcome", "complete") if report else "unknown"
         if args.goto is None and outcome != "complete":
             print(f"launcher: mission {outcome}: {report.get('reason', '') if report else ''}",
@@ -348,6 +418,13 @@ def main(argv: list[str] | None = None) -> int:
             return EXIT_FAILED
         print(f"launcher: mission {outcome}")
     return code
+
+
+def write_figures_and_summary(run_dir: Path, report: dict) -> None:
+    """The run's PNG figures and ``summary.md`` (see ``coordinator.figures``)."""
+    figures = write_figures(run_dir, report)
+    summary = write_summary(run_dir, report, figures)
+    print(f"launcher: {len(figures)} figures and {summary}", flush=True)
 
 
 def write_report(run_dir: Path, wall_s: float) -> dict | None:

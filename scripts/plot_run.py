@@ -1,9 +1,11 @@
-"""Figures of one mission run: the paper's Fig. 1 (the final occupancy map with every drone's
-flown path, the trunks as detected against the ground truth, the coverage cells).
+"""Figures and summary of one mission run: the four PNG figures of ``coordinator.figures``
+(the paper's Fig. 1 and Fig. 2, coverage against time, the rescue path against the optimum)
+and ``summary.md`` (``coordinator.summary``), written into the run directory.
 
-    .venv/bin/python scripts/plot_run.py RUN_DIR [--out FILE.png]
+    .venv/bin/python scripts/plot_run.py RUN_DIR [--seed N]
 
-Needs matplotlib (the ``bench`` extra). Reads only files of the run directory.
+Reads only files of the run directory: ``report.json``, or, when it is missing, the report
+built from the other files (``coordinator.evaluation.evaluate_run``, without the wall time).
 """
 
 from __future__ import annotations
@@ -13,74 +15,33 @@ import json
 import sys
 from pathlib import Path
 
-import matplotlib
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
-import numpy as np
-from matplotlib.patches import Circle
-
-COLOURS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+from coordinator.evaluation import evaluate_run
+from coordinator.figures import load_run, map_paths_figure, write_figures
+from coordinator.summary import write_summary
 
 
 def fig1(run_dir: Path, out: Path) -> Path:
-    """The occupancy map, trunks (true outlines), cells and each drone's flown path."""
-    saved = np.load(run_dir / "map.npz")
-    ny, nx = (int(v) for v in saved["shape"])
-    res = float(saved["resolution"])
-    states = saved["states"].reshape(ny, nx)
-    truth = json.loads((run_dir / "ground_truth.json").read_text())
-    coord = json.loads((run_dir / "coordinator_results.json").read_text())
-    mission = coord.get("mission", {})
-    fig, ax = plt.subplots(figsize=(8, 8))
-    shade = np.choose(states, [0.85, 1.0, 0.0])  # unknown grey, free white, occupied black
-    ax.imshow(shade, origin="lower", extent=(0, nx * res, 0, ny * res), cmap="gray",
-              vmin=0, vmax=1, interpolation="nearest")
-    for x, y, r in truth["trees"]:
-        ax.add_patch(Circle((x, y), r, fill=False, ec="tab:green", lw=0.6))
-    for x, y in truth["persons"]:
-        ax.plot(x, y, marker="*", ms=14, color="gold", mec="k")
-    cell = mission.get("cell_m")
-    if cell:
-        for v in np.arange(0, nx * res + 1e-9, cell):
-            ax.axvline(v, color="tab:blue", lw=0.3, alpha=0.5)
-        for v in np.arange(0, ny * res + 1e-9, cell):
-            ax.axhline(v, color="tab:blue", lw=0.3, alpha=0.5)
-    tracks = np.load(run_dir / "trajectories.npz")
-    for k, drone in enumerate(sorted(tracks.files)):
-        t = tracks[drone]
-        colour = COLOURS[k % len(COLOURS)]
-        ax.plot(t[:, 1], t[:, 2], lw=1.2, color=colour, label=drone)
-        for tour in mission.get("drones", {}).get(drone, {}).get("tours", [])[:1]:
-            c = (np.asarray(tour, float) + 0.5) * cell
-            if len(c):
-                ax.plot(c[:, 0], c[:, 1], "o", ms=2.5, color=colour, alpha=0.6)
-    ax.set_xlim(0, nx * res)
-    ax.set_ylim(0, ny * res)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x [m] (world, east)")
-    ax.set_ylabel("y [m] (world, north)")
-    title = f"Shared map and flown paths ({mission.get('allocator', 'goto')})"
-    if mission.get("coverage_time_s"):
-        title += f", coverage in {mission['coverage_time_s']:.1f} s sim"
-    ax.set_title(title)
-    ax.legend(loc="upper right", fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
-    return out
+    """Only the paper's Fig. 1 of ``run_dir``, into ``out`` (kept for scripts/bench_coverage)."""
+    return map_paths_figure(load_run(run_dir), out)
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("run_dir", type=Path)
-    parser.add_argument("--out", type=Path, default=None, help="default: RUN_DIR/fig1_map.png")
+    parser.add_argument("--seed", type=int, default=0, help="seed of Fig. 2's RRT* (default 0)")
     args = parser.parse_args(argv)
-    if not (args.run_dir / "map.npz").exists():
-        print(f"plot_run: error: {args.run_dir} holds no map.npz (not a run directory?)",
+    run_dir: Path = args.run_dir
+    if not (run_dir / "map.npz").exists():
+        print(f"plot_run: error: {run_dir} holds no map.npz (not a run directory?)",
               file=sys.stderr)
         return 2
-    print(fig1(args.run_dir, args.out or args.run_dir / "fig1_map.png"))
+    saved = run_dir / "report.json"
+    report = json.loads(saved.read_text()) if saved.exists() else evaluate_run(run_dir)
+    figures = write_figures(run_dir, report, seed=args.seed)
+    for path in [*figures, write_summary(run_dir, report, figures)]:
+        print(path)
     return 0
 
 

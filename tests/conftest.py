@@ -56,6 +56,6 @@ def make_bus(keys: Keys, hub_endpoint: str) -> Iterator[BusFactory]:
         bus.close()
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")
 def repo_root() -> Path:
     return Path(__file__).resolve().parent.parent

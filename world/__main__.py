@@ -7,15 +7,13 @@ import sys
 import threading
 from pathlib import Path
 
-import numpy as np
-
 from common.bus import Bus, BusConfig, add_bus_arguments, bus_config_from_args
 from common.cli import ConfigError, add_mission_arguments, start_process
 from common.config import MissionConfig
 from common.keys import Keys
-from common.layout import BASE_XY, launch_positions
+from common.layout import launch_positions
 from common.process import EXIT_OK, EXIT_USAGE
-from world.forest import generate_forest
+from world.forest import mission_forest, mission_rngs
 from world.node import WorldNode
 from world.perception import Perception
 from world.physics import Physics
@@ -23,8 +21,8 @@ from world.physics import Physics
 
 def run(cfg: MissionConfig, bus_cfg: BusConfig, stop: threading.Event, gui: bool = False,
         run_dir: Path | None = None) -> int:
-    forest_rng, sensor_rng = np.random.default_rng(cfg.seed).spawn(2)
-    forest = generate_forest(cfg.forest, BASE_XY, forest_rng)
+    forest = mission_forest(cfg)
+    sensor_rng = mission_rngs(cfg.seed)[1]
     if run_dir is not None:
         run_dir.mkdir(parents=True, exist_ok=True)
         forest.write(run_dir / "ground_truth.json")  # for the evaluation; nobody else reads it

@@ -26,12 +26,20 @@ from common.config import SensorConfig
 from world.forest import Forest
 
 MAX_DRONES = 64  # bits of the uint64 mask
+RESOLUTION_M = 0.25  # the world's ground raster
+
+
+def detector_every(frame_hz: float, sensors: SensorConfig) -> int:
+    """Control frames between two runs of one drone's person detector (drone ``i`` runs it on
+    the frames where ``(frame + i) % detector_every == 0``)."""
+    return max(1, round(frame_hz / sensors.detector_hz))
 
 
 class GroundCoverage:
     """The ground seen by the drones' detectors in ``forest``, on a raster of ``resolution_m``.
 
-    ``drone_ids`` name the drone indices in ``results()`` and in the saved arrays."""
+    ``drone_ids`` name the drone indices in ``results()``, in the saved arrays and in the
+    coverage history (``record``, ``history``: seen area against sim time)."""
 
     def __init__(self, forest: Forest, sensors: SensorConfig, resolution_m: float = 0.25,
                  drone_ids: Sequence[str] = ()) -> None:
@@ -39,6 +47,8 @@ class GroundCoverage:
             raise ValueError(f"resolution_m must be positive, not {resolution_m}")
         if len(drone_ids) > MAX_DRONES:
             raise ValueError(f"at most {MAX_DRONES} drones, not {len(drone_ids)}")
+        if {"t", "all"} & set(drone_ids):
+            raise ValueError("'t' and 'all' name the history's columns, not drones")
         self.sensors = sensors
         self.resolution = float(resolution_m)
         self.width = float(forest.width_m)
@@ -57,6 +67,7 @@ class GroundCoverage:
         self.free = self._free_ground()
         self.seen_by = np.zeros((self.ny, self.nx), dtype=np.uint64)
         self.updates = 0
+        self._history: list[tuple[float, float, list[float]]] = []  # (t, all, per drone) [s, m^2]
         self._tan = math.tan(math.radians(sensors.detector_half_angle_deg))
 
     def _free_ground(self) -> np.ndarray:
@@ -184,6 +195,35 @@ class GroundCoverage:
                 "drones": {name: {"seen_area_m2":
                                   round(float(self.seen_mask(i).sum()) * cell, 4)}
                            for i, name in enumerate(names)}}
+
+    def record(self, t: float) -> None:
+        """Append to the history the area [m^2] seen so far by each of ``drone_ids`` and by all
+        together at sim time ``t`` [s]; a record at the last recorded time replaces it. Costs
+        one pass over the raster per drone, so call it about once per sim second."""
+        if self._history and t < self._history[-1][0]:
+            raise ValueError(f"coverage history runs forward: {t} s after "
+                             f"{self._history[-1][0]} s")
+        cell = self.cell_area
+        entry = (float(t), float(np.count_nonzero(self.seen_by)) * cell,
+                 [float(np.count_nonzero(self.seen_mask(i))) * cell
+                  for i in range(len(self.drone_ids))])
+        if self._history and t == self._history[-1][0]:
+            self._history[-1] = entry
+        else:
+            self._history.append(entry)
+
+    def history(self) -> dict[str, np.ndarray]:
+        """The recorded history as arrays of equal length: ``t`` sim time [s], ``all`` the area
+        [m^2] seen by any drone, and per drone id the area [m^2] that drone saw."""
+        n = len(self._history)
+        t = np.array([h[0] for h in self._history], float)
+        seen = np.array([h[1] for h in self._history], float)
+        each = np.array([h[2] for h in self._history], float).reshape(n, len(self.drone_ids))
+        return {"t": t, "all": seen, **{d: each[:, i] for i, d in enumerate(self.drone_ids)}}
+
+    def save_history(self, path: Path) -> None:
+        """Write ``history()`` as npz, crash-safely (see ``write_npz``)."""
+        write_npz(Path(path), **self.history())
 
     def _highest_bit(self) -> int:
         any_bits = int(np.bitwise_or.reduce(self.seen_by, axis=None))

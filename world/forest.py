@@ -16,8 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-from common.config import ConfigError, ForestConfig
+from common.config import ConfigError, ForestConfig, MissionConfig
 from common.files import write_json
+from common.layout import BASE_XY
 
 MAX_TRIES_PER_ITEM = 500
 RING_RADIUS_M = 2.0  # the ring of trunks around an enclosed person: its radius ...
@@ -127,3 +128,14 @@ def generate_forest(cfg: ForestConfig, base_xy: tuple[float, float],
         raise ConfigError(f"forest.persons: no free ground left for {cfg.persons} persons")
     return Forest(cfg.width_m, cfg.height_m, np.array(trees).reshape(-1, 3),
                   np.array(persons).reshape(-1, 2), cfg.tree_height_m)
+
+
+def mission_rngs(seed: int) -> tuple[np.random.Generator, np.random.Generator]:
+    """The world's two random streams of a mission: the forest's and the sensors'."""
+    forest_rng, sensor_rng = np.random.default_rng(seed).spawn(2)
+    return forest_rng, sensor_rng
+
+
+def mission_forest(cfg: MissionConfig) -> Forest:
+    """The forest the world builds for ``cfg`` (the same one on every call)."""
+    return generate_forest(cfg.forest, BASE_XY, mission_rngs(cfg.seed)[0])

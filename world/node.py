@@ -301,12 +301,13 @@ class WorldNode:
                 ahead = wall0 + self.sim_time / factor - time.monotonic()
                 if ahead > 0:
                     stop.wait(ahead)
+        self.event(EventKind.STOPPED, detail=f"at {self.sim_time:.2f} s sim time")
         if self.run_dir is not None and self.perception is not None:
             self.perception.save_arrays(self.run_dir)
             results = {"sim_time_s": self.sim_time, "frames": self.frame,
                        "silences": self.silences, "stopped_by": self.mission_over or "signal",
                        "bus_dropped": dict(self.bus.dropped),
+                       "bus_sent": dict(self.bus.sent),
                        "packages": [k.record() for k in self.packages],
                        **self.perception.results()}
             write_json(self.run_dir / "world_results.json", results)
-        self.event(EventKind.STOPPED, detail=f"at {self.sim_time:.2f} s sim time")

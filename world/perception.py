@@ -17,7 +17,7 @@ from scipy.spatial import cKDTree
 from common.config import MissionConfig
 from common.frames import yaw_of
 from common.messages import LidarScan, PersonSighting
-from world.coverage import GroundCoverage, write_npz
+from world.coverage import RESOLUTION_M, GroundCoverage, detector_every, write_npz
 from world.forest import Forest
 from world.physics import PERSON_SIZE, BodyState, Physics
 from world.sensors import in_detector_view, lidar_angles, lidar_ranges, lidar_rays, sighting_offset
@@ -25,7 +25,7 @@ from world.sensors import in_detector_view, lidar_angles, lidar_ranges, lidar_ra
 HARD_LANDING_MPS = 1.0  # ground contact faster than this counts as a collision
 HARD_TILT_RAD = math.radians(60.0)  # or touching the ground this tilted
 TRAJECTORY_HZ = 4.0  # trajectory samples per second of sim time (for figures)
-COVERAGE_RESOLUTION_M = 0.25
+COVERAGE_HISTORY_S = 1.0  # sim seconds between records of the seen area (for figures)
 
 
 @dataclass
@@ -54,7 +54,7 @@ class Perception:
         sensors = cfg.sensors
         frame_hz = cfg.sim.frame_hz
         self.scan_every = max(1, round(frame_hz / sensors.lidar_hz))
-        self.detect_every = max(1, round(frame_hz / sensors.detector_hz))
+        self.detect_every = detector_every(frame_hz, sensors)
         self.angle_min, self.angle_step = lidar_angles(sensors)
         self._trees = cKDTree(forest.trees[:, :2]) if len(forest.trees) else None
         self.person_points = np.column_stack(
@@ -63,8 +63,10 @@ class Perception:
         self.records = {d: DroneRecord() for d in drone_ids}
         self.trunks_hit: set[int] = set()
         self._touching: list[set[int]] = [set() for _ in drone_ids]
-        self.coverage = GroundCoverage(forest, sensors, COVERAGE_RESOLUTION_M, drone_ids)
+        self.coverage = GroundCoverage(forest, sensors, RESOLUTION_M, drone_ids)
         self._last: list[tuple[float, float, float, float] | None] = [None] * len(drone_ids)
+        self._next_history = 0.0  # sim time [s] of the next coverage history record
+        self._t = 0.0  # sim time [s] of the last observed frame
         # a sample every round(frame_hz / TRAJECTORY_HZ) frames, robust to rounding of t
         self._sample_gap = max(1, round(frame_hz / TRAJECTORY_HZ)) / frame_hz - 0.5 / frame_hz
 
@@ -113,6 +115,11 @@ class Perception:
                 self.coverage.update(i, s.position)
                 if len(self.person_points):
                     out += self._sightings(i, frame, t, s)
+        self._t = t
+        if t >= self._next_history - 1e-9:
+            self.coverage.record(t)
+            self._next_history = (math.floor(t / COVERAGE_HISTORY_S + 1e-9) + 1) \
+                * COVERAGE_HISTORY_S
         return out
 
     def _track(self, i: int, t: float, s: BodyState) -> None:
@@ -189,8 +196,12 @@ class Perception:
         return out
 
     def save_arrays(self, run_dir: Path) -> None:
-        """Write ``coverage.npz`` (``GroundCoverage.save``) and ``trajectories.npz`` (one
-        (n, 4) array per drone id: t, x, y, z) into ``run_dir``, each crash-safely."""
+        """Write ``coverage.npz`` (``GroundCoverage.save``), ``coverage_history.npz`` (the seen
+        area [m^2] against sim time, recorded once per sim second and now: ``t``, ``all`` and
+        one array per drone id) and ``trajectories.npz`` (one (n, 4) array per drone id: t, x,
+        y, z) into ``run_dir``, each crash-safely."""
         run_dir = Path(run_dir)
         self.coverage.save(run_dir / "coverage.npz")
+        self.coverage.record(self._t)
+        self.coverage.save_history(run_dir / "coverage_history.npz")
         write_npz(run_dir / "trajectories.npz", **self.trajectories())
