@@ -1,0 +1,486 @@
+"""What the operator's dashboard knows, built from bus messages alone. Pure: no rich, no zenoh.
+
+``DashboardState`` is fed decoded messages (``on_message``) and liveliness changes
+(``on_alive``), each with the wall time [s, any monotonic origin] it arrived at; it never reads
+a clock. Everything it shows is derived from those inputs: sim time [s], real-time factor,
+coverage and its ETA, one ``DroneRow`` per configured drone, the shared map as a uint8
+``common.grid.Cell`` grid, the persons found and a bounded log of event lines.
+
+Positions are metres in the world frame, origin at the base corner (0, 0), x east, y north.
+"""
+
+from __future__ import annotations
+
+import math
+import zlib
+from collections import Counter, deque
+from dataclasses import dataclass, field
+from enum import StrEnum
+from typing import Any
+
+import numpy as np
+
+from common.config import MissionConfig
+from common.grid import Cell, GridGeometry
+from common.messages import (
+    AgentMode,
+    AgentStatus,
+    DroneState,
+    EventKind,
+    MapSnapshot,
+    MapUpdate,
+    MissionEvent,
+    MissionEventKind,
+    MissionPhase,
+    MissionStatus,
+    WorldEvent,
+)
+
+STALE_AFTER_S = 2.0  # wall s without a drone state before its link counts as stale
+TRAIL_EVERY_S = 0.5  # sim s between trail points ...
+TRAIL_STEP_M = 0.1  # ... that lie this far apart at least: a hovering or landed drone adds none
+TRAIL_POINTS = 60  # a scout's trail: the last 30 sim s
+RESCUE_TRAIL_POINTS = 240  # a rescue drone's trail: its whole way to a person, usually
+EVENT_LINES = 200
+RTF_WINDOW_S = 10.0  # wall s over which the real-time factor is measured
+RTF_SAMPLE_EVERY_S = 0.1  # wall s between (wall, sim) samples
+SCAN_RATE_WINDOW_S = 30.0  # sim s over which the scan rate (for the ETA) is measured
+MIN_RATE_SPAN_S = 2.0  # sim s of samples needed before a rate is given
+AIRBORNE = frozenset({AgentMode.TAKEOFF, AgentMode.FLYING, AgentMode.HOLDING,
+                      AgentMode.LANDING, AgentMode.DELIVERING})
+PROCESS_ROLES = ("world", "coordinator")  # liveliness roles shown besides the agents'
+
+
+class Role(StrEnum):
+    SCOUT = "scout"
+    RESCUE = "rescue"
+
+
+class Link(StrEnum):
+    """How the dashboard hears a drone."""
+
+    UNSEEN = "-"  # neither a liveliness token nor a state yet
+    ALIVE = "alive"
+    STALE = "stale"  # no state for more than STALE_AFTER_S wall s
+    SILENT = "silent"  # the world stopped waiting for its agent (agent_silent, not back yet)
+    LOST = "lost"  # its agent's liveliness token went away during the mission
+    LEFT = "left"  # ... after the mission ended: it just exited
+
+
+class PersonStatus(StrEnum):
+    FOUND = "found"
+    DISPATCHED = "dispatched"
+    SERVED = "served"
+    UNREACHABLE = "unreachable"
+
+
+@dataclass(frozen=True, slots=True)
+class EventLine:
+    """One line of the event log: ``sim_time`` [s], the ``kind`` (a ``MissionEventKind`` or
+    ``EventKind`` value, ``"replanned"`` or ``"phase"``) and the text."""
+
+    sim_time: float
+    kind: str
+    text: str
+
+
+@dataclass(slots=True)
+class PersonMark:
+    """A person the coordinator announced, at ``xy`` [m; world]."""
+
+    person: int
+    xy: tuple[float, float]
+    status: PersonStatus = PersonStatus.FOUND
+
+
+@dataclass(slots=True)
+class DroneTrack:
+    """The newest of what one drone's messages said, and its recent trail."""
+
+    drone_id: str
+    role: Role
+    index: int  # in the config's order of its role, from 0
+    trail: deque[tuple[float, float]]
+    state: DroneState | None = None
+    state_wall_s: float | None = None
+    status: AgentStatus | None = None
+    replans: int | None = None
+    token: bool | None = None  # liveliness: None before any news
+    silent: bool = False
+    rescuing: bool = False  # a scout sent to a person (no rescue drone left)
+    next_trail_sim_s: float = -math.inf
+
+
+@dataclass(frozen=True, slots=True)
+class DroneRow:
+    """One drone as the dashboard shows it: positions [m; world], altitude [m], horizontal
+    speed [m/s], the coverage cell (column, row) under it, cells it scanned."""
+
+    drone_id: str
+    role: Role
+    index: int  # in the config's order of its role, from 0
+    marker: str
+    mode: str
+    x: float | None
+    y: float | None
+    altitude: float | None
+    speed: float | None
+    cell: tuple[int, int] | None
+    cells_done: int | None
+    replans: int | None
+    link: Link
+    failsafe: bool
+    rescuing: bool
+
+
+def drone_marker(role: Role, index: int) -> str:
+    """The drone's one-character map marker: scouts 1..9 then a..z, rescue drones R, S, ..."""
+    if role is Role.RESCUE:
+        return "RSTUVWXYZ"[index] if index < 9 else "?"
+    digits = "123456789abcdefghijklmnopqrstuvwxyz"
+    return digits[index] if index < len(digits) else "?"
+
+
+@dataclass
+class DashboardState:
+    """The dashboard's model of mission ``cfg``; feed it with ``on_message`` and ``on_alive``."""
+
+    cfg: MissionConfig
+    event_lines: int = EVENT_LINES
+    sim_time: float = field(default=0.0, init=False)
+    first_wall_s: float | None = field(default=None, init=False)
+    phase: str | None = field(default=None, init=False)
+    status: MissionStatus | None = field(default=None, init=False)
+    finished_wall_s: float | None = field(default=None, init=False)  # final phase or world stop
+    world_stopped: bool = field(default=False, init=False)
+    map_seq: int = field(default=0, init=False)
+    map_gaps: int = field(default=0, init=False)
+    bus_rejects: int = field(default=0, init=False)  # set by the process from ``Bus.dropped``
+    ignored: Counter[str] = field(default_factory=Counter, init=False)  # messages, by reason
+    messages: int = field(default=0, init=False)
+    processes: dict[str, bool] = field(default_factory=dict, init=False)
+
+    def __post_init__(self) -> None:
+        cfg = self.cfg
+        self.map_geometry = GridGeometry(cfg.forest.width_m, cfg.forest.height_m,
+                                         cfg.map.resolution_m)
+        self.cell_geometry = GridGeometry(cfg.forest.width_m, cfg.forest.height_m,
+                                          cfg.coverage.cell_m)
+        self.map_grid = np.full(self.map_geometry.shape, Cell.UNKNOWN, np.uint8)
+        self.drones: dict[str, DroneTrack] = {}
+        for role, ids, points in ((Role.SCOUT, cfg.drone_ids, TRAIL_POINTS),
+                                  (Role.RESCUE, cfg.rescuer_ids, RESCUE_TRAIL_POINTS)):
+            for i, d in enumerate(ids):
+                self.drones[d] = DroneTrack(d, role, i, deque(maxlen=points))
+        self.events: deque[EventLine] = deque(maxlen=self.event_lines)
+        self.persons: dict[int, PersonMark] = {}
+        self.drone_cells: dict[str, int] = {}
+        self._rtf_samples: deque[tuple[float, float]] = deque()
+        self._scan_samples: deque[tuple[float, int]] = deque()
+        self._handlers: dict[type, Any] = {
+            DroneState: self._on_state, AgentStatus: self._on_status,
+            MissionStatus: self._on_mission_status, MissionEvent: self._on_mission_event,
+            MapUpdate: self._on_map_update, MapSnapshot: self._on_map_snapshot,
+            WorldEvent: self._on_world_event}
+
+    # ---- inputs
+
+    def on_message(self, key: str, msg: object, wall_s: float) -> None:
+        """Take one decoded message that arrived on ``key`` at ``wall_s``."""
+        handler = self._handlers.get(type(msg))
+        if handler is None:
+            self.ignored[f"type {type(msg).__name__}"] += 1
+            return
+        if self.first_wall_s is None:
+            self.first_wall_s = wall_s
+        self.messages += 1
+        handler(msg, wall_s)
+
+    def on_alive(self, role: str, node_id: str, present: bool, wall_s: float) -> None:
+        """A liveliness token ``alive/<role>/<node_id>`` appeared (``present``) or went away."""
+        if role != "agent":
+            if self.processes.get(role) and not present:
+                self._log(self.sim_time, "link",
+                          f"{role} gone" if node_id == role else f"{role} {node_id} gone")
+            self.processes[role] = present
+            return
+        track = self.drones.get(node_id)
+        if track is None:
+            self.ignored["unknown drone"] += 1
+            return
+        if track.token and not present:
+            ended = self.is_final or self.world_stopped
+            self._log(self.sim_time, "link",
+                      f"{node_id} left" if ended else f"{node_id}: liveliness token withdrawn")
+        track.token = present
+
+    # ---- derived
+
+    @property
+    def is_final(self) -> bool:
+        return self.phase is not None and MissionPhase(self.phase).final
+
+    def wall_elapsed(self, now_wall_s: float) -> float:
+        """Wall s since the first message (0 before it)."""
+        return 0.0 if self.first_wall_s is None else max(0.0, now_wall_s - self.first_wall_s)
+
+    def rtf(self, now_wall_s: float) -> float | None:
+        """Sim s per wall s over the last ``RTF_WINDOW_S`` wall s up to ``now_wall_s`` (it
+        falls to 0 when the simulation stops); None until the samples span 0.5 wall s."""
+        samples = self._rtf_samples
+        if len(samples) < 2 or samples[-1][0] - samples[0][0] < 0.5:
+            return None
+        since = now_wall_s - RTF_WINDOW_S
+        anchor = samples[-1]
+        for sample in samples:
+            if sample[0] >= since:
+                anchor = sample
+                break
+        span = now_wall_s - anchor[0]
+        if span <= 0:
+            return None
+        return max(0.0, self.sim_time - anchor[1]) / span
+
+    @property
+    def reachable_cells(self) -> int | None:
+        s = self.status
+        return None if s is None else s.cells_total - s.cells_unreachable
+
+    def coverage(self) -> float | None:
+        """Scanned share of the reachable cells (0..1); None before a mission status."""
+        s, reachable = self.status, self.reachable_cells
+        if s is None or reachable is None:
+            return None
+        return 1.0 if reachable <= 0 else s.cells_scanned / reachable
+
+    def scan_rate(self) -> float | None:
+        """Cells scanned per sim s over the last ``SCAN_RATE_WINDOW_S``; None when too short."""
+        if not self._scan_samples:
+            return None
+        t1, n1 = self._scan_samples[-1]
+        t0, n0 = self._scan_samples[0]
+        return None if t1 - t0 < MIN_RATE_SPAN_S else (n1 - n0) / (t1 - t0)
+
+    def eta_sim_s(self) -> float | None:
+        """Sim s until every reachable cell is scanned at the recent rate; 0 when done, None
+        when unknown (no status, or no cell scanned lately)."""
+        s, reachable = self.status, self.reachable_cells
+        if s is None or reachable is None:
+            return None
+        left = reachable - s.cells_scanned
+        if left <= 0:
+            return 0.0
+        rate = self.scan_rate()
+        return None if not rate or rate <= 0 else left / rate
+
+    def link(self, drone_id: str, now_wall_s: float) -> Link:
+        track = self.drones[drone_id]
+        if track.token is False:
+            return Link.LEFT if self.is_final or self.world_stopped else Link.LOST
+        if track.silent:
+            return Link.SILENT
+        if track.state_wall_s is not None:
+            return Link.STALE if now_wall_s - track.state_wall_s > STALE_AFTER_S else Link.ALIVE
+        return Link.ALIVE if track.token else Link.UNSEEN
+
+    def rows(self, now_wall_s: float) -> list[DroneRow]:
+        """Every configured drone, scouts first, as of ``now_wall_s``."""
+        return [self._row(t, now_wall_s) for t in self.drones.values()]
+
+    def airborne(self) -> int:
+        """Drones whose agent reports an airborne mode (take-off to landing)."""
+        return sum(1 for t in self.drones.values()
+                   if t.status is not None and t.status.mode in AIRBORNE)
+
+    def persons_found_served(self) -> tuple[int, int]:
+        if self.status is not None:
+            return self.status.persons_found, self.status.persons_served
+        served = sum(1 for p in self.persons.values() if p.status is PersonStatus.SERVED)
+        return len(self.persons), served
+
+    def cell_of(self, x: float, y: float) -> tuple[int, int] | None:
+        """Coverage cell (column, row) containing (x, y) [m; world], None outside the area."""
+        g = self.cell_geometry
+        col, row = math.floor(x / g.resolution_m), math.floor(y / g.resolution_m)
+        return (col, row) if 0 <= col < g.nx and 0 <= row < g.ny else None
+
+    def cell_states(self) -> np.ndarray | None:
+        """The coverage grid (rows along y, columns along x) of 0 pending, 1 scanned,
+        2 unreachable, from the latest mission status."""
+        if self.status is None:
+            return None
+        states = self.status.cell_array
+        if len(states) != self.cell_geometry.size:
+            return None
+        return states.reshape(self.cell_geometry.shape)
+
+    # ---- handlers
+
+    def _advance(self, sim_time: float, wall_s: float) -> None:
+        if sim_time <= self.sim_time:
+            return
+        self.sim_time = sim_time
+        samples = self._rtf_samples
+        if not samples or wall_s - samples[-1][0] >= RTF_SAMPLE_EVERY_S:
+            samples.append((wall_s, sim_time))
+            # keep one sample older than the window as the anchor of a window that starts
+            # between samples
+            while len(samples) > 2 and samples[1][0] < wall_s - RTF_WINDOW_S:
+                samples.popleft()
+
+    def _track(self, drone_id: str) -> DroneTrack | None:
+        track = self.drones.get(drone_id)
+        if track is None:
+            self.ignored["unknown drone"] += 1
+        return track
+
+    def _on_state(self, msg: DroneState, wall_s: float) -> None:
+        track = self._track(msg.drone_id)
+        if track is None:
+            return
+        if track.state is not None and msg.frame < track.state.frame:
+            return
+        track.state, track.state_wall_s = msg, wall_s
+        if msg.sim_time >= track.next_trail_sim_s:
+            x, y = msg.position[0], msg.position[1]
+            last = track.trail[-1] if track.trail else None
+            if last is None or math.hypot(x - last[0], y - last[1]) >= TRAIL_STEP_M:
+                track.trail.append((x, y))
+            track.next_trail_sim_s = msg.sim_time + TRAIL_EVERY_S
+        self._advance(msg.sim_time, wall_s)
+
+    def _on_status(self, msg: AgentStatus, wall_s: float) -> None:
+        track = self._track(msg.sender)
+        if track is None:
+            return
+        if track.replans is not None and msg.replans > track.replans:
+            more = msg.replans - track.replans
+            self._log(msg.sim_time, "replanned",
+                      f"{msg.sender} replanned" + (f" {more} times" if more > 1 else "")
+                      + f" ({msg.replans} so far)" + (f": {msg.detail}" if msg.detail else ""))
+        track.replans = msg.replans if track.replans is None else max(track.replans,
+                                                                      msg.replans)
+        track.status = msg
+        self._advance(msg.sim_time, wall_s)
+
+    def _on_mission_status(self, msg: MissionStatus, wall_s: float) -> None:
+        if self.phase != msg.phase:
+            detail = f": {msg.detail}" if msg.detail else ""
+            self._log(msg.sim_time, "phase", f"mission {msg.phase}{detail}")
+            self.phase = msg.phase
+        self.status = msg
+        self.drone_cells = dict(zip(msg.drones, msg.drone_cells))
+        if self.is_final and self.finished_wall_s is None:
+            self.finished_wall_s = wall_s
+        samples = self._scan_samples
+        if samples and msg.sim_time < samples[-1][0]:
+            samples.clear()  # a restarted coordinator
+        samples.append((msg.sim_time, msg.cells_scanned))
+        while len(samples) > 2 and samples[1][0] <= msg.sim_time - SCAN_RATE_WINDOW_S:
+            samples.popleft()
+        self._advance(msg.sim_time, wall_s)
+
+    def _on_mission_event(self, msg: MissionEvent, wall_s: float) -> None:
+        kind, d, p = msg.kind, msg.drone_id, msg.person
+        x, y = msg.position[0], msg.position[1]
+        mark = self.persons.get(p) if p else None
+        if p and mark is None and kind != MissionEventKind.CELL_UNREACHABLE:
+            mark = self.persons[p] = PersonMark(p, (x, y))
+        if kind == MissionEventKind.PERSON_FOUND:
+            text = f"person {p} found by {d} at ({x:.1f}, {y:.1f})"
+        elif kind == MissionEventKind.RESCUE_DISPATCHED:
+            text = f"{d} dispatched to person {p}"
+            if mark is not None:
+                mark.status = PersonStatus.DISPATCHED
+            track = self.drones.get(d)
+            if track is not None and track.role is Role.SCOUT:
+                track.rescuing = True
+        elif kind == MissionEventKind.RELIEF_DELIVERED:
+            text = f"relief delivered to person {p} by {d}"
+            if mark is not None:
+                mark.status = PersonStatus.SERVED
+        elif kind == MissionEventKind.PERSON_UNREACHABLE:
+            text = f"person {p} unreachable for {d}: {msg.detail}"
+            if mark is not None:
+                mark.status = PersonStatus.UNREACHABLE
+        elif kind == MissionEventKind.DRONE_LOST:
+            text = f"drone {d} lost: {msg.detail}"
+            if mark is not None and mark.status is PersonStatus.DISPATCHED:
+                mark.status = PersonStatus.FOUND  # it waits for another rescue drone
+        else:
+            # the detail reads "cell (col, row): why"
+            where, sep, why = msg.detail.partition(": ")
+            reason = why if sep and where.startswith("cell") else msg.detail
+            text = f"cell {self.cell_of(x, y) or '?'} unreachable: {reason}"
+        self._log(msg.sim_time, kind, text)
+        self._advance(msg.sim_time, wall_s)
+
+    def _on_world_event(self, msg: WorldEvent, wall_s: float) -> None:
+        kind, d = msg.kind, msg.drone_id
+        track = self.drones.get(d) if d else None
+        if d and track is None:
+            self.ignored["unknown drone"] += 1
+            return
+        detail = f": {msg.detail}" if msg.detail else ""
+        texts = {EventKind.STARTED: f"world started{detail}",
+                 EventKind.STOPPED: f"world stopped{detail}",
+                 EventKind.COLLISION: f"{d} collision{detail}",
+                 EventKind.AGENT_SILENT: f"{d} agent silent{detail}",
+                 EventKind.AGENT_BACK: f"{d} agent back{detail}",
+                 EventKind.FAILSAFE: f"{d} failsafe{detail}",
+                 EventKind.FAILSAFE_LANDED: f"{d} failsafe landed{detail}"}
+        if track is not None and kind in (EventKind.AGENT_SILENT, EventKind.AGENT_BACK):
+            track.silent = kind == EventKind.AGENT_SILENT
+        if kind == EventKind.STOPPED:
+            self.world_stopped = True
+            if self.finished_wall_s is None:
+                self.finished_wall_s = wall_s
+        self._log(msg.sim_time, kind, texts.get(EventKind(kind), f"{kind}{detail}"))
+        self._advance(msg.sim_time, wall_s)
+
+    def _on_map_update(self, msg: MapUpdate, wall_s: float) -> None:
+        if msg.seq <= self.map_seq:
+            return  # already in the snapshot, or a duplicate
+        if msg.seq != self.map_seq + 1:
+            self.map_gaps += 1
+        self.map_seq = msg.seq
+        cells, states = msg.cell_array, msg.state_array
+        inside = cells < self.map_grid.size
+        if not inside.all():
+            self.ignored["map cell outside the grid"] += int((~inside).sum())
+            cells, states = cells[inside], states[inside]
+        self.map_grid.reshape(-1)[cells] = states
+        self._advance(msg.sim_time, wall_s)
+
+    def _on_map_snapshot(self, msg: MapSnapshot, wall_s: float) -> None:
+        if (msg.ny, msg.nx) != self.map_grid.shape or msg.seq < self.map_seq:
+            self.ignored["map snapshot of another grid or older"] += 1
+            return
+        try:
+            raw = zlib.decompress(msg.states)
+        except zlib.error:
+            self.ignored["map snapshot not zlib"] += 1
+            return
+        states = np.frombuffer(raw, np.uint8)
+        if states.size != self.map_grid.size or (states > Cell.OCCUPIED).any():
+            self.ignored["map snapshot of another grid or older"] += 1
+            return
+        self.map_grid = states.reshape(self.map_grid.shape).copy()
+        self.map_seq = msg.seq
+
+    def _log(self, sim_time: float, kind: str, text: str) -> None:
+        self.events.append(EventLine(sim_time, str(kind), text))
+
+    def _row(self, t: DroneTrack, now_wall_s: float) -> DroneRow:
+        s = t.state
+        x = y = z = speed = None
+        cell = None
+        if s is not None:
+            x, y, z = s.position
+            speed = math.hypot(s.velocity[0], s.velocity[1])
+            cell = self.cell_of(x, y)
+        done = self.drone_cells.get(t.drone_id) if t.role is Role.SCOUT else None
+        return DroneRow(t.drone_id, t.role, t.index, drone_marker(t.role, t.index),
+                        t.status.mode if t.status is not None else "-", x, y, z, speed, cell,
+                        done, t.replans, self.link(t.drone_id, now_wall_s),
+                        bool(s is not None and s.failsafe), t.rescuing)
