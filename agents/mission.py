@@ -116,6 +116,28 @@ class TaskFlight:
         self._pending = task
         return True
 
+    def pause(self) -> None:
+        """The coordinator is gone: finish the cell ahead of a scan, then hold there (a rescue,
+        a return or a landing goes on: each is whole without the coordinator)."""
+        if self.navigator is not None and self.task is not None \
+                and self.task.kind == TaskKind.SCAN:
+            self.navigator.pause()
+
+    def resume(self) -> None:
+        """The coordinator is back: go on with the scan from where the drone holds."""
+        nav = self.navigator
+        if nav is None or not nav.pausing:
+            if nav is not None:
+                nav.resume()
+            return
+        nav.resume()
+        if self.mode is AgentMode.HOLDING:
+            self.mode = AgentMode.FLYING
+
+    @property
+    def paused(self) -> bool:
+        return self.navigator is not None and self.navigator.pausing
+
     def update(self, t: float, position: np.ndarray, velocity: np.ndarray,
                dt: float) -> Setpoint | None:
         self._position = np.asarray(position, float)
@@ -192,6 +214,9 @@ class TaskFlight:
         nav = self.navigator
         assert nav is not None and self.task is not None
         sp = nav.step(position[:2], dt, lambda: t)
+        if nav.at_rest:
+            self._hover_at(sp.position)  # paused: at rest on the path until ``resume``
+            return sp
         if self.task.kind == TaskKind.RESCUE:
             self.rescues[-1]["planned_m"] = nav.first_path_m
         if nav.state in (NavState.ARRIVED, NavState.UNREACHABLE):

@@ -14,7 +14,7 @@ import logging
 import math
 import time
 from collections.abc import Generator, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from enum import StrEnum
 
 import numpy as np
@@ -32,6 +32,7 @@ JOIN_MARGIN_M = 0.5  # beyond the braking distance: where a new path may leave t
 PLAN_AHEAD_M = 12.0  # a planning job stops adding legs once the path is this long
 STRAIGHT_TRIES = 12  # points per ring tried around a goal for a straight leg to it
 EXTEND_BELOW_M = 6.0  # path left [m] below which the next legs are planned on the move
+REST_MPS = 0.05  # a paused drone slower than this on its cut path is at rest
 
 
 class NavState(StrEnum):
@@ -98,6 +99,8 @@ class Navigator:
     _marks: list[Mark] = field(default_factory=list)  # on the follower's path, not yet passed
     _planned: int = 0  # goals [passed, _planned) are on the path (or given up)
     _hold: np.ndarray | None = None
+    _stop_after: int | None = None  # paused: come to rest once this many goals are behind
+    _cut: bool = False  # the path was cut short to come to rest on it
 
     @property
     def goal(self) -> Point:
@@ -141,12 +144,51 @@ class Navigator:
         else:
             self._replan = True
 
+    def pause(self) -> None:
+        """Pass the goal ahead, then come to rest on the path (braking along it) and plan
+        nothing more until ``resume``."""
+        if self._stop_after is None and self.state in (NavState.PLANNING, NavState.FOLLOWING):
+            self._stop_after = self.passed + 1
+
+    def resume(self) -> None:
+        """Go on through the remaining goals after a ``pause`` (from where the drone is)."""
+        self._stop_after, self._cut = None, False
+
+    @property
+    def pausing(self) -> bool:
+        """Paused with the goal ahead passed: braking to rest, or at rest."""
+        return self._stop_after is not None and self.passed >= self._stop_after
+
+    @property
+    def at_rest(self) -> bool:
+        """Paused and at rest at the end of the cut path (or with no path at all)."""
+        f = self._follower
+        return self.pausing and (f is None or (self._cut and f.target >= len(f.path) - 1
+                                               and float(np.hypot(*f.velocity)) < REST_MPS))
+
+    def _cut_path(self, xy: np.ndarray) -> None:
+        """Cut the path where the drone can come to rest on it (``join_distance`` ahead); the
+        goals beyond are planned again on ``resume``."""
+        f = self._follower
+        assert f is not None
+        row = self._join_row(f, xy)
+        self._follower = replace(f, path=f.path[:row + 1], corners=None, along=None,
+                                 target=min(f.target, row), near=min(f.near, row))
+        removed = [m for m in self._marks if m.row > row]
+        self._marks = [m for m in self._marks if m.row <= row]
+        if removed:
+            self._planned = removed[0].goal
+        self._job, self._replan, self._cut = None, False, True
+
     def step(self, xy: np.ndarray, dt: float, clock) -> Setpoint:
         """This frame's setpoint; plans one slice when a path is due (holding still while there
         is none yet)."""
         if self._hold is None:
             self._hold = np.array([xy[0], xy[1], self.altitude])
-        if self._grid is not None and self.state in (NavState.PLANNING, NavState.FOLLOWING):
+        if self.pausing and self._follower is not None and not self._cut:
+            self._cut_path(xy)
+        if self._grid is not None and self.state in (NavState.PLANNING, NavState.FOLLOWING) \
+                and not self.pausing:
             self._advance_job(xy, clock)
         if self.state is NavState.FOLLOWING and self._follower is not None:
             sp, self._follower = follow_step(self._follower, xy, self.altitude, self.speed,

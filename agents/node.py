@@ -12,6 +12,8 @@ import logging
 import queue
 import threading
 import time
+import zlib
+from dataclasses import dataclass
 from enum import StrEnum
 
 import numpy as np
@@ -47,9 +49,14 @@ from common.messages import (
 log = logging.getLogger(__name__)
 STATUS_EVERY = 24  # frames between status messages (2 Hz at 48 Hz)
 RECENT_FRAMES = 48  # states kept to transform scans that arrive late
+WORLD_GRACE_S = 1.0  # wall s the world's token may be gone before the mission's end arrives
 MIN_REPORT_ALTITUDE_M = 0.3  # below this the levelled lidar would sweep the ground clutter
 INFLATE_EVERY_S = 0.5  # sim s between rebuilds of the inflated map (a distance transform)
 TASK_MARGIN_M = 1.0  # a task's waypoints may lie this far outside the area
+STATE_MARGIN_M = 10.0  # a state's position may lie this far outside the area
+MAX_TASK_AHEAD = 10_000  # a task's assignment may lie this far ahead of the newest one
+CLOCK_SLACK_S = 2.0  # the coordinator's sim time may lie this far ahead of the newest state
+SIGHTING_SIGMAS = 6.0  # a sighting may lie this many noise deviations beyond the detector
 
 
 class Outcome(StrEnum):
@@ -59,6 +66,14 @@ class Outcome(StrEnum):
     TIME_LIMIT = "time_limit"
     WORLD_LOST = "world_lost"
     STOPPED = "stopped"
+
+
+@dataclass(frozen=True)
+class Presence:
+    """The liveliness token of the process of ``role`` appeared (``present``) or vanished."""
+
+    role: str
+    present: bool
 
 
 class AgentNode:
@@ -89,6 +104,9 @@ class AgentNode:
         self.pid = PidState()
         self.dt = cfg.sim.steps_per_frame / cfg.sim.physics_hz
         self.last_frame = -1
+        self.clock = 0.0  # sim time [s] of the newest state received
+        self.cells = GridGeometry(cfg.forest.width_m, cfg.forest.height_m,
+                                  cfg.coverage.cell_m).size  # coverage cells
         self.recent: dict[int, DroneState] = {}  # the last few states by frame
         self.map = MapReplica(GridGeometry(cfg.forest.width_m, cfg.forest.height_m,
                                            cfg.map.resolution_m))
@@ -109,6 +127,11 @@ class AgentNode:
                        (keys.drone_sighting(drone_id), PersonSighting)]
         for key, cls in topics:
             bus.subscribe(key, cls, lambda _k, m: self.inbox.put(m))
+        self.coordinator_present: bool | None = None  # None: not seen yet
+        self.world_gone_at: float | None = None  # wall time the world's token vanished
+        for role in ("world", "coordinator") if target is None else ("world",):
+            bus.watch_alive(keys.all_alive(role),
+                            lambda _id, up, role=role: self.inbox.put(Presence(role, up)))
         self._token = bus.declare_token("agent", drone_id)  # last: we are ready to answer
 
     def step(self, state: DroneState) -> None:
@@ -179,15 +202,34 @@ class AgentNode:
         if task.altitude > 10 * self.cfg.forest.tree_height_m:
             self.bus.reject("task", key, f"altitude {task.altitude} m is out of reach")
             return
+        cells = task.cell_array
+        if len(cells) > self.cells or (len(cells) and int(cells.max()) >= self.cells):
+            self.bus.reject("task", key, f"cells outside the {self.cells} coverage cells")
+            return
+        if task.assignment > self.flight.assignment + MAX_TASK_AHEAD:
+            self.bus.reject("task", key, f"assignment {task.assignment} is far ahead of "
+                                         f"{self.flight.assignment}")
+            return
         if not self.flight.assign(task):
             log.info("%s: stale task %d ignored (now %d)", self.drone_id, task.assignment,
                      self.flight.assignment)
 
     def report_scan(self, scan: LidarScan) -> ObstacleReport | None:
         """Turn a scan into an obstacle report in the world frame, using the drone's state of
-        the same frame; None on the ground (it would map the grass) or without that state."""
+        the same frame; None on the ground (it would map the grass) or without that state
+        (then counted as dropped, like a scan that does not fit the lidar)."""
+        key, lidar = self.bus.keys.drone_scan(self.drone_id), self.cfg.sensors
         state = self.recent.get(scan.frame)
-        if state is None or state.position[2] < MIN_REPORT_ALTITUDE_M:
+        if len(scan.ranges) != 4 * lidar.lidar_beams or abs(scan.max_range
+                                                              - lidar.lidar_range_m) > 1e-6:
+            self.bus.reject("scan", key, f"{len(scan.ranges) // 4} beams of {scan.max_range} m, "
+                                         f"not this lidar's {lidar.lidar_beams} of "
+                                         f"{lidar.lidar_range_m} m")
+            return None
+        if state is None:
+            self.bus.reject("scan", key, f"no state of frame {scan.frame}")
+            return None
+        if state.position[2] < MIN_REPORT_ALTITUDE_M:
             return None
         ranges = scan.range_array
         ends = heading_to_world(beam_ends(ranges, scan.angle_min, scan.angle_step),
@@ -200,9 +242,17 @@ class AgentNode:
 
     def report_person(self, sighting: PersonSighting) -> PersonReport | None:
         """A sighting (heading frame) as a world-frame person report, using the drone's state
-        of the same frame; None without that state."""
+        of the same frame; None (counted as dropped) without that state or out of the
+        detector's reach."""
+        key, sensors = self.bus.keys.drone_sighting(self.drone_id), self.cfg.sensors
+        reach = sensors.detector_range_m + SIGHTING_SIGMAS * sensors.detector_noise_m * 3**0.5
         state = self.recent.get(sighting.frame)
+        if float(np.linalg.norm(sighting.offset)) > reach:
+            self.bus.reject("sighting", key, f"offset {sighting.offset} beyond the detector's "
+                                             f"{sensors.detector_range_m} m")
+            return None
         if state is None:
+            self.bus.reject("sighting", key, f"no state of frame {sighting.frame}")
             return None
         where = heading_to_world(np.array([sighting.offset]), state.position,
                                  yaw_of(state.orientation))[0]
@@ -212,14 +262,39 @@ class AgentNode:
         return report
 
     def _apply_update(self, update: MapUpdate) -> None:
+        cells = update.cell_array
+        size = self.map.geometry.size
+        if len(cells) > size or (len(cells) and int(cells.max()) >= size):
+            raise ValueError(f"map update {update.seq} names cells outside the {size} of this "
+                             "map")
+        self._check_seq(update.seq)
         if self.map.apply(update):
             self._map_dirty = True
+
+    def _check_seq(self, seq: int) -> None:
+        """The coordinator sends at most ``map.update_hz`` updates per sim second: refuse a
+        ``seq`` beyond that by the newest state's sim time (it would stall the replica)."""
+        most = self.cfg.map.update_hz * (self.clock + CLOCK_SLACK_S) + 1
+        if seq > most:
+            raise ValueError(f"map seq {seq} is ahead of the at most {most:.0f} sent by "
+                             f"{self.clock:.2f} s")
+
+    def _load_snapshot(self, snapshot: MapSnapshot) -> None:
+        self._check_seq(snapshot.seq)
+        try:  # never inflate more than the map holds
+            size = len(zlib.decompressobj().decompress(snapshot.states,
+                                                       self.map.geometry.size + 1))
+        except zlib.error as exc:
+            raise ValueError(f"snapshot states: {exc}") from None
+        if size != self.map.geometry.size:
+            raise ValueError(f"snapshot of {size} states, expected {self.map.geometry.size}")
+        self.map.load(snapshot)
 
     def _sync_map(self) -> None:
         if self.map.needs_snapshot:
             snapshot = self.bus.query(self.bus.keys.map_snapshot, MapSnapshot, timeout=1.0)
             if snapshot is not None:
-                self._guard(self.map.load, snapshot)
+                self._guard(self._load_snapshot, snapshot)
                 self._map_dirty = True
 
     def _guard(self, apply, msg) -> None:
@@ -228,13 +303,33 @@ class AgentNode:
         except ValueError as exc:  # a well-formed message that does not fit our map
             self.bus.reject("map", self.bus.keys.map_update, str(exc))
 
+    def state_problem(self, state: DroneState) -> str | None:
+        """Why ``state`` cannot be the world's (the codec checked its form), or None."""
+        if state.frame <= self.last_frame or state.frame in self.recent:
+            return f"frame {state.frame} already seen"
+        if abs(state.sim_time - state.frame * self.dt) > self.dt / 2:
+            return f"sim time {state.sim_time} does not match frame {state.frame}"
+        if state.sim_time > self.cfg.sim.max_sim_time_s + self.dt:
+            return f"sim time {state.sim_time} is beyond the world's limit"
+        x, y, z = state.position
+        w, h, m = self.cfg.forest.width_m, self.cfg.forest.height_m, STATE_MARGIN_M
+        if not (-m <= x <= w + m and -m <= y <= h + m
+                and -m <= z <= 10 * self.cfg.forest.tree_height_m):
+            return f"position {state.position} is outside the area"
+        return None
+
     def next_state(self, timeout: float) -> DroneState | None:
         """Handle everything in the inbox and return the newest state (older ones are only
         remembered), waiting up to ``timeout`` for something to arrive."""
         newest = None
         for msg in drain(self.inbox, timeout):
             if isinstance(msg, DroneState):
+                problem = self.state_problem(msg)
+                if problem is not None:
+                    self.bus.reject("state", self.bus.keys.drone_state(self.drone_id), problem)
+                    continue
                 self.recent[msg.frame] = msg
+                self.clock = max(self.clock, msg.sim_time)
                 if newest is None or msg.frame > newest.frame:
                     newest = msg
             elif isinstance(msg, LidarScan):
@@ -246,11 +341,33 @@ class AgentNode:
             elif isinstance(msg, Task):
                 self.take_task(msg)
             elif isinstance(msg, MissionStatus):
-                self.phase = MissionPhase(msg.phase)
+                if msg.sim_time > self.clock + CLOCK_SLACK_S:
+                    self.bus.reject("status", self.bus.keys.mission_status,
+                                    f"sim time {msg.sim_time} is ahead of ours ({self.clock})")
+                else:
+                    self.phase = MissionPhase(msg.phase)
+            elif isinstance(msg, Presence) and msg.role == "coordinator":
+                self._on_coordinator(msg.present)
+            elif isinstance(msg, Presence):
+                self.world_gone_at = None if msg.present else time.monotonic()
         for frame in [f for f in self.recent if f < self.last_frame - RECENT_FRAMES]:
             del self.recent[frame]
         self._sync_map()
         return newest
+
+    def _on_coordinator(self, present: bool) -> None:
+        """The coordinator's liveliness token came or went: without it a scout finishes the
+        cell ahead and holds; when it is back (restarted from its journal) it goes on."""
+        was, self.coordinator_present = self.coordinator_present, present
+        if not isinstance(self.flight, TaskFlight) or was is None or was == present:
+            return
+        if present:
+            log.info("%s: the coordinator is back: going on", self.drone_id)
+            self.flight.resume()
+        else:
+            log.warning("%s: the coordinator is gone: finishing the cell ahead, then holding",
+                        self.drone_id)
+            self.flight.pause()
 
     def results(self) -> dict:
         """Planning figures of this agent's flight, for the mission report."""
@@ -285,6 +402,11 @@ class AgentNode:
                 log.info("%s: mission %s, mode %s", self.drone_id, self.phase.value,
                          self.flight.mode.value)
                 return Outcome.MISSION_OVER
+            gone = self.world_gone_at
+            if gone is not None and time.monotonic() - gone > WORLD_GRACE_S:
+                log.error("%s: the world process is gone (its liveliness token vanished); "
+                          "nothing left to fly", self.drone_id)
+                return Outcome.WORLD_LOST
             if state is None:
                 quiet = time.monotonic() - heard
                 if quiet > (first_wait if self.last_frame < 0 else self.cfg.flight.world_timeout_s):

@@ -6,7 +6,8 @@ body -> world, as PyBullet orders them.
 
 Every message has ``sender`` and travels with a ``schema`` version (see ``common.codec``). The
 class attribute ``KEY_ID_FIELD`` names the field that must equal the drone id in the key it is
-published on (``drone/<id>/...``); ``check()`` raises ``ValueError`` on values out of bounds.
+published on (``drone/<id>/...``); ``check()`` raises ``ValueError`` on values out of bounds,
+and on a sender other than ``WORLD`` or ``COORDINATOR`` where only that process publishes.
 """
 
 from __future__ import annotations
@@ -26,6 +27,9 @@ Rpm4 = tuple[float, float, float, float]
 
 MAX_RPM = 1.0e5
 MAX_FRAME = 2**53
+MAX_SIM_TIME = 1.0e7  # s; ten times the longest mission allowed (sim.max_sim_time_s)
+WORLD = "world"  # the sender of what the world publishes
+COORDINATOR = "coordinator"  # the sender of what the coordinator publishes
 
 
 def _check_name(value: str, field: str) -> None:
@@ -36,6 +40,16 @@ def _check_name(value: str, field: str) -> None:
 def _check_frame(frame: int) -> None:
     if not 0 <= frame < MAX_FRAME:
         raise ValueError(f"frame {frame} out of range")
+
+
+def _check_time(sim_time: float) -> None:
+    if not 0.0 <= sim_time <= MAX_SIM_TIME:
+        raise ValueError(f"sim_time {sim_time} outside [0, {MAX_SIM_TIME:g}]")
+
+
+def _check_sender(sender: str, expected: str) -> None:
+    if sender != expected:
+        raise ValueError(f"sender {sender!r}: only the {expected} publishes this")
 
 
 @dataclass(frozen=True, slots=True)
@@ -61,10 +75,10 @@ class DroneState:
     failsafe: bool
 
     def check(self) -> None:
+        _check_sender(self.sender, WORLD)
         _check_name(self.drone_id, "drone_id")
         _check_frame(self.frame)
-        if self.sim_time < 0:
-            raise ValueError("sim_time is negative")
+        _check_time(self.sim_time)
         norm = math.sqrt(sum(q * q for q in self.orientation))
         if abs(norm - 1.0) > 1e-3:
             raise ValueError(f"orientation is not a unit quaternion (norm {norm:.4f})")
@@ -124,6 +138,7 @@ class AgentStatus:
 
     def check(self) -> None:
         _check_frame(self.frame)
+        _check_time(self.sim_time)
         AgentMode(self.mode)
         if self.assignment < 0 or self.progress < 0 or any(k < 0 for k in self.skipped):
             raise ValueError("negative assignment, progress or skipped index")
@@ -173,6 +188,7 @@ class Task:
         return _array(self.cells, "<u4", "cells")
 
     def check(self) -> None:
+        _check_sender(self.sender, COORDINATOR)
         _check_name(self.drone_id, "drone_id")
         kind = TaskKind(self.kind)
         if self.assignment < 1:
@@ -230,6 +246,8 @@ class MissionStatus:
     persons_served: int
 
     def check(self) -> None:
+        _check_sender(self.sender, COORDINATOR)
+        _check_time(self.sim_time)
         MissionPhase(self.phase)
         if not 0 <= self.cells_scanned + self.cells_unreachable <= self.cells_total:
             raise ValueError("cell counts do not add up")
@@ -280,8 +298,12 @@ class WorldEvent:
     detail: str
 
     def check(self) -> None:
+        _check_sender(self.sender, WORLD)
         _check_frame(self.frame)
+        _check_time(self.sim_time)
         EventKind(self.kind)
+        if self.drone_id:
+            _check_name(self.drone_id, "drone_id")
         if len(self.detail) > 1000:
             raise ValueError("detail longer than 1000 characters")
 
@@ -326,8 +348,10 @@ class LidarScan:
         return _array(self.ranges, "<f4", "ranges")
 
     def check(self) -> None:
+        _check_sender(self.sender, WORLD)
         _check_name(self.drone_id, "drone_id")
         _check_frame(self.frame)
+        _check_time(self.sim_time)
         r = self.range_array
         _finite(r, "ranges")
         if not 0 < self.max_range <= 1000:
@@ -351,8 +375,10 @@ class PersonSighting:
     offset: Vec3
 
     def check(self) -> None:
+        _check_sender(self.sender, WORLD)
         _check_name(self.drone_id, "drone_id")
         _check_frame(self.frame)
+        _check_time(self.sim_time)
 
 
 @dataclass(frozen=True, slots=True)
@@ -381,6 +407,7 @@ class ObstacleReport:
 
     def check(self) -> None:
         _check_frame(self.frame)
+        _check_time(self.sim_time)
         ends = self.end_array
         _finite(ends, "ends")
         if len(ends) != len(self.hits):
@@ -411,6 +438,8 @@ class MapUpdate:
         return _array(self.states, "u1", "states")
 
     def check(self) -> None:
+        _check_sender(self.sender, COORDINATOR)
+        _check_time(self.sim_time)
         if self.seq < 1:
             raise ValueError(f"seq {self.seq} < 1")
         if len(self.cell_array) != len(self.states):
@@ -435,6 +464,7 @@ class MapSnapshot:
     states: bytes
 
     def check(self) -> None:
+        _check_sender(self.sender, COORDINATOR)
         if self.seq < 0 or not 0 < self.nx <= 100_000 or not 0 < self.ny <= 100_000:
             raise ValueError("bad seq or grid size")
 
@@ -454,6 +484,7 @@ class PersonReport:
 
     def check(self) -> None:
         _check_frame(self.frame)
+        _check_time(self.sim_time)
 
 
 @dataclass(frozen=True, slots=True)
@@ -498,6 +529,8 @@ class MissionEvent:
     detail: str
 
     def check(self) -> None:
+        _check_sender(self.sender, COORDINATOR)
+        _check_time(self.sim_time)
         MissionEventKind(self.kind)
         if self.person < 0:
             raise ValueError(f"person {self.person} < 0")

@@ -11,15 +11,18 @@ from common.bus import Bus, BusConfig, add_bus_arguments, bus_config_from_args
 from common.cli import add_mission_arguments, start_process
 from common.config import MissionConfig
 from common.keys import Keys
-from common.process import EXIT_OK, EXIT_USAGE
+from common.process import EXIT_OK, EXIT_PEER_LOST, EXIT_USAGE
 from coordinator.node import CoordinatorNode
+
+JOURNAL = "journal"  # the coordinator's journal folder inside the run directory
 
 
 def run(cfg: MissionConfig, bus_cfg: BusConfig, stop: threading.Event,
-        run_dir: Path | None = None, dispatch: bool = True) -> int:
+        run_dir: Path | None = None, dispatch: bool = True, recover: bool = False) -> int:
+    journal = run_dir / JOURNAL if run_dir is not None else None
     with Bus(bus_cfg, Keys(cfg.name), "coordinator") as bus:
-        CoordinatorNode(cfg, bus, run_dir, dispatch).run(stop)
-    return EXIT_OK
+        lost = CoordinatorNode(cfg, bus, run_dir, dispatch, journal, recover).run(stop)
+    return EXIT_PEER_LOST if lost else EXIT_OK
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -29,13 +32,20 @@ def main(argv: list[str] | None = None) -> int:
                         help="write the final map and the coordinator's results here")
     parser.add_argument("--no-dispatch", action="store_true",
                         help="keep the shared map only; send no tasks (agents fly --goto)")
+    parser.add_argument("--recover", action="store_true",
+                        help=f"a restart: take up the state kept in RUN_DIR/{JOURNAL}")
     add_bus_arguments(parser)
     args = parser.parse_args(argv)
     started = start_process("coordinator", args)
     if started is None:
         return EXIT_USAGE
     cfg, stop = started
-    return run(cfg, bus_config_from_args(args), stop, args.run_dir, not args.no_dispatch)
+    if args.recover and args.run_dir is None:
+        print("coordinator: error: --recover needs --run-dir (where the journal is)",
+              file=sys.stderr)
+        return EXIT_USAGE
+    return run(cfg, bus_config_from_args(args), stop, args.run_dir, not args.no_dispatch,
+               args.recover)
 
 
 if __name__ == "__main__":

@@ -383,6 +383,11 @@ class Dispatcher:
         owned = {c for tr in self.tracks.values() for c in tr.remaining}
         return [c for c in self.coverage.pending() if c not in owned]
 
+    def abort(self, why: str) -> None:
+        """End the mission as aborted (``why`` in words), unless it has ended already."""
+        if not self.phase.final:
+            self._finish(MissionPhase.ABORTED, why)
+
     def _finish(self, phase: MissionPhase, detail: str) -> None:
         self.phase, self.detail = phase, detail
         log.info("mission %s: %s", phase.value, detail)

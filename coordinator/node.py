@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import logging
 import math
+import pickle
 import queue
+import shutil
 import threading
 import time
 import zlib
@@ -39,6 +41,7 @@ from common.messages import (
 )
 from coordinator.coverage import CellStatus, Coverage
 from coordinator.dispatch import Dispatcher
+from coordinator.journal import Journal, recover
 from coordinator.mapping import OccupancyGrid, trace_beams
 
 log = logging.getLogger(__name__)
@@ -48,6 +51,10 @@ STATUS_EVERY_S = 0.5  # sim s between mission status messages
 REACH_EVERY_S = 1.0  # sim s between judgements of which cells are reachable
 PROGRESS_EVERY_S = 5.0  # sim s between progress lines in the log
 FINAL_GRACE_S = 5.0  # wall s the final status is repeated while waiting for the world to stop
+SNAPSHOT_EVERY_S = 5.0  # wall s between snapshots of the journal
+WORLD_GRACE_S = 1.0  # wall s the world's token may be gone before its stop event arrives
+CLOCK_JUMP_S = 60.0  # sim s a message may lie ahead of the coordinator's clock
+STALE_S = 30.0  # sim s a message may lie behind it
 
 
 def report_problem(cfg: MissionConfig, report: ObstacleReport) -> str | None:
@@ -70,7 +77,8 @@ class CoordinatorNode:
     """Owns the shared map of mission ``cfg`` and, if ``dispatch``, runs its coverage."""
 
     def __init__(self, cfg: MissionConfig, bus: Bus, run_dir: Path | None = None,
-                 dispatch: bool = True) -> None:
+                 dispatch: bool = True, journal: Path | None = None,
+                 recover: bool = False) -> None:
         self.cfg = cfg
         self.dispatch = dispatch
         self.bus = bus
@@ -87,6 +95,7 @@ class CoordinatorNode:
         self.update_bytes = 0
         self.merge_s: list[float] = []
         self.world_stopped = False
+        self._resync = recover  # a restart: the agents' clock has run on meanwhile
         self._last_report: dict[str, float] = {}
         self._inbox: queue.SimpleQueue[tuple] = queue.SimpleQueue()
         keys = bus.keys
@@ -112,13 +121,29 @@ class CoordinatorNode:
             bus.watch_alive(keys.all_alive("agent"),
                             lambda node, up: self._inbox.put(("alive", node, up)))
         self._updates = bus.publisher(keys.map_update)
+        self.journal: Journal | None = None
+        self.recovered: dict[str, int] = {}
+        if journal is not None:
+            if recover:
+                self.recovered = self._recover(journal)
+            elif journal.exists():
+                shutil.rmtree(journal)
+            self._resync = recover  # replaying the log moved the clock
+            self.journal = Journal(journal)
+            self.journal.snapshot(self._state())  # a clean base (and log) for this run
+            self._next_snapshot = time.monotonic() + SNAPSHOT_EVERY_S
+        self._mission_blob = pickle.dumps(self.dispatcher) if self.journal else b""
         self._snapshots = bus.serve(keys.map_snapshot)
+        self.world_gone_at: float | None = None  # wall time the world's token vanished
+        bus.watch_alive(keys.all_alive("world"), lambda _id, up: self._inbox.put(("world", up)))
         self._token = bus.declare_token("coordinator", "coordinator")
 
     def merge(self, report: ObstacleReport) -> bool:
         """Validate and merge one report; False (counted and logged) if it was refused."""
         key = self.bus.keys.drone_obstacles(report.sender)
-        problem = report_problem(self.cfg, report)
+        problem = ("no such drone in this mission" if report.sender not in self.cfg.all_drone_ids
+                   else report_problem(self.cfg, report)
+                   or self.time_problem(report.frame, report.sim_time))
         if problem is None and report.sim_time < self._last_report.get(report.sender, -1.0):
             problem = f"sim time {report.sim_time} is older than this drone's last report"
         if problem is not None:
@@ -133,8 +158,31 @@ class CoordinatorNode:
         self.merge_s.append(time.perf_counter() - t0)
         self.reports[report.sender] += 1
         self._last_report[report.sender] = report.sim_time
-        self.sim_time = max(self.sim_time, report.sim_time)
+        self._tick(report.sim_time)
+        if self.journal is not None:
+            self.journal.append("report", report)
         return True
+
+    def time_problem(self, frame: int, sim_time: float) -> str | None:
+        """Why a message of control frame ``frame`` at ``sim_time`` [s] cannot be from this
+        mission now (None if it can): its time must be its frame's, within the mission's limit,
+        at most ``CLOCK_JUMP_S`` ahead of the coordinator's clock (not checked right after a
+        recovery, until a message moved the clock) and ``STALE_S`` behind it."""
+        dt = 1.0 / self.cfg.sim.frame_hz
+        if abs(sim_time - frame * dt) > dt / 2:
+            return f"sim time {sim_time} s is not that of frame {frame}"
+        if sim_time > self.cfg.sim.max_sim_time_s + dt:
+            return f"sim time {sim_time} s is beyond the mission's {self.cfg.sim.max_sim_time_s} s"
+        if not self._resync and sim_time > self.sim_time + CLOCK_JUMP_S:
+            return f"sim time {sim_time} s is far ahead of the mission's {self.sim_time:.2f} s"
+        if sim_time < self.sim_time - STALE_S:
+            return f"sim time {sim_time} s is long past (the mission is at {self.sim_time:.2f} s)"
+        return None
+
+    def _tick(self, sim_time: float) -> None:
+        """Move the clock on to a valid message's sim time [s]."""
+        self.sim_time = max(self.sim_time, sim_time)
+        self._resync = False
 
     def publish_update(self) -> MapUpdate | None:
         """Publish the cells whose state changed since the last update (None if none did)."""
@@ -150,6 +198,9 @@ class CoordinatorNode:
         update = MapUpdate("coordinator", self.seq, self.sim_time,
                            cells.astype("<u4").tobytes(), now.astype(np.uint8).tobytes())
         self.update_bytes += len(update.cells) + len(update.states)
+        if self.journal is not None:  # ahead of the update: replicas never run ahead of it
+            self.journal.append("update", update)
+            self.journal.commit()
         self._updates.put(update)
         return update
 
@@ -170,8 +221,8 @@ class CoordinatorNode:
                 self._on_person(item[1], item[2])
             elif item[0] == "alive":
                 self._on_alive(item[1], item[2])
-            elif item[1].kind == EventKind.STOPPED:
-                self.world_stopped = True
+            elif item[0] == "world":
+                self.world_gone_at = None if item[1] else time.monotonic()
             else:
                 self._on_world_event(item[1])
         due = self.sim_time >= self._next_update or self.world_stopped
@@ -180,10 +231,24 @@ class CoordinatorNode:
         self._snapshots.answer(lambda _params: self.snapshot())
         if self.dispatch:
             self._run_mission()
+        if self.journal is not None:
+            self.journal.commit()
+            if time.monotonic() >= self._next_snapshot:
+                self._next_snapshot = time.monotonic() + SNAPSHOT_EVERY_S
+                self.journal.snapshot(self._state())
 
     def _on_world_event(self, event: WorldEvent) -> None:
         """A stalled agent (the world stopped waiting for it) counts as lost until it answers
         again; then it is given work anew (its old assignment stays fenced off)."""
+        key = self.bus.keys.world_event
+        if event.drone_id and event.drone_id not in self.cfg.all_drone_ids:
+            self.bus.reject("world_event", key, f"no drone {event.drone_id!r} in this mission")
+            return
+        if problem := self.time_problem(event.frame, event.sim_time):
+            self.bus.reject("world_event", key, problem)
+            return
+        if event.kind == EventKind.STOPPED:
+            self.world_stopped = True
         if not self.dispatch or self.dispatcher.phase is MissionPhase.WAITING:
             return
         if event.kind == EventKind.AGENT_SILENT:
@@ -208,17 +273,22 @@ class CoordinatorNode:
             self.bus.reject("person", key, "no such drone in this mission")
         elif not (-m <= x <= w + m and -m <= y <= h + m and -m <= z <= 10 * m):
             self.bus.reject("person", key, f"position {report.position} is outside the area")
+        elif problem := self.time_problem(report.frame, report.sim_time):
+            self.bus.reject("person", key, problem)
         elif self.dispatcher.phase.final or self.dispatcher.phase is MissionPhase.WAITING:
             return
         else:
-            self.sim_time = max(self.sim_time, report.sim_time)
+            self._tick(report.sim_time)
             self.dispatcher.on_person(report, self.sim_time)
 
     def _on_status(self, key: str, status: AgentStatus) -> None:
         if status.sender not in self.cfg.all_drone_ids:
             self.bus.reject("status", key, "no such drone in this mission")
             return
-        self.sim_time = max(self.sim_time, status.sim_time)
+        if problem := self.time_problem(status.frame, status.sim_time):
+            self.bus.reject("status", key, problem)
+            return
+        self._tick(status.sim_time)
         self.dispatcher.on_status(status, self.sim_time)
 
     def _run_mission(self) -> None:
@@ -236,9 +306,11 @@ class CoordinatorNode:
                 self._next_reach = t + REACH_EVERY_S
                 self._judge_reachability(t)
             d.tick(t)
-        for task in d.take_outbox():
+        tasks, events = d.take_outbox(), d.take_events()
+        self._journal_mission()  # ahead of the tasks it sent: they are never sent twice anew
+        for task in tasks:
             self._tasks[task.drone_id].put(task)
-        for event in d.take_events():
+        for event in events:
             self._events.put(event)
         if d.phase is not before or t >= self._next_status or d.phase.final:
             self._next_status = t + STATUS_EVERY_S
@@ -272,21 +344,82 @@ class CoordinatorNode:
                              d.detail, c.status.tobytes(), tuple(d.scouts),
                              tuple(by.get(s, 0) for s in d.scouts), len(d.persons), served)
 
-    def run(self, stop: threading.Event) -> None:
+    def run(self, stop: threading.Event) -> bool:
         """Until the world stops (or ``stop``); with dispatch, the mission's end stops the world:
-        the final status is repeated until it has (at most ``FINAL_GRACE_S``)."""
+        the final status is repeated until it has (at most ``FINAL_GRACE_S``). True when the
+        world vanished instead (its token gone for ``WORLD_GRACE_S`` without a stop): the
+        mission is aborted."""
         final_since = None
+        lost = False
         while not stop.is_set() and not self.world_stopped:
             self.step()
+            gone = self.world_gone_at
+            if gone is not None and time.monotonic() - gone > WORLD_GRACE_S:
+                lost = True
+                why = (f"the world process is gone (its liveliness token vanished at "
+                       f"{self.sim_time:.1f} s sim)")
+                log.error("%s: aborting the mission", why)
+                self.dispatcher.abort(why)
+                break
             if self.dispatcher.phase.final:
                 final_since = final_since or time.monotonic()
                 if time.monotonic() - final_since > FINAL_GRACE_S:
                     log.warning("the world did not stop after the mission ended")
                     break
         self.step(0.0)
+        if self.journal is not None:
+            self.journal.close()
         if self.run_dir is not None:
             self.write_map(self.run_dir / "map.npz")
             write_json(self.run_dir / "coordinator_results.json", self.results())
+        return lost
+
+    def _journal_mission(self) -> None:
+        """Log the mission state (coverage, assignments, persons) when it changed."""
+        if self.journal is None:
+            return
+        blob = pickle.dumps(self.dispatcher, protocol=pickle.HIGHEST_PROTOCOL)
+        if blob != self._mission_blob:
+            self._mission_blob = blob
+            self.journal.append("mission", blob)
+            self.journal.commit()
+
+    def _state(self) -> dict:
+        """Everything the journal keeps (the dispatcher holds the coverage grid)."""
+        return {"grid": self.grid, "published": self.published, "seq": self.seq,
+                "sim_time": self.sim_time, "reports": self.reports,
+                "last_report": self._last_report, "update_bytes": self.update_bytes,
+                "dispatcher": self.dispatcher, "next_reach": self._next_reach}
+
+    def _recover(self, folder: Path) -> dict[str, int]:
+        """Take up the state the journal in ``folder`` kept: the newest snapshot, then every
+        whole record logged after it, in order."""
+        state, records = recover(folder)
+        if state is not None:
+            self.grid, self.published, self.seq = state["grid"], state["published"], state["seq"]
+            self.sim_time, self.reports = state["sim_time"], state["reports"]
+            self._last_report, self.update_bytes = state["last_report"], state["update_bytes"]
+            self.dispatcher, self._next_reach = state["dispatcher"], state["next_reach"]
+        counts: Counter[str] = Counter()
+        for kind, data in records:
+            counts[kind] += 1
+            if kind == "report":
+                self.merge(data)
+            elif kind == "update":
+                cells = data.cell_array
+                self.published[cells] = data.state_array
+                self.seq = data.seq
+            elif kind == "mission":
+                self.dispatcher = pickle.loads(data)
+        self.coverage = self.dispatcher.coverage
+        self._dirty[:] = self.grid.states() != self.published  # what the replicas lack
+        d = self.dispatcher
+        log.warning("recovered from the journal (%s snapshot, %s): phase %s at %.1f s sim, map "
+                    "update %d, %d/%d cells scanned, %d persons", "a" if state else "no",
+                    dict(counts) or "no records", d.phase.value, self.sim_time, self.seq,
+                    self.coverage.count(CellStatus.SCANNED), self.coverage.total,
+                    len(d.persons))
+        return {"snapshot": int(state is not None), **counts}
 
     def write_map(self, path: Path) -> None:
         tmp = path.with_name(path.name + ".tmp.npz")
@@ -300,7 +433,9 @@ class CoordinatorNode:
         out = {"sim_time_s": self.sim_time, "reports": dict(self.reports),
                "map_updates": self.seq, "map_update_bytes": self.update_bytes,
                "merge_ms_median": merge_ms[len(merge_ms) // 2] if merge_ms else math.nan,
-               "bus_dropped": dict(self.bus.dropped), "bus_sent": dict(self.bus.sent)}
+               "bus_dropped": dict(self.bus.dropped), "bus_sent": dict(self.bus.sent),
+               "journal": {"records": self.journal.records if self.journal else 0,
+                           "recovered": self.recovered}}
         if self.dispatch:
             out["mission"] = self.mission_record()
         return out

@@ -46,6 +46,7 @@ class Recorder:
 
     def __init__(self, cfg: MissionConfig, bus: Bus, path: Path) -> None:
         self.bus = bus
+        self.cfg = cfg
         self.sim_time = 0.0
         self.writer = RecordingWriter(path, mission_metadata(cfg))
         self._inbox: queue.SimpleQueue[tuple[str, bytes, int]] = queue.SimpleQueue()
@@ -63,12 +64,15 @@ class Recorder:
         return len(items)
 
     def _tick(self, payload: bytes) -> None:
-        """Move the clock on to a valid world state's sim time."""
+        """Move the clock on to a valid world state's sim time (its frame's, within the
+        mission's limit)."""
         try:
             state = decode(DroneState, payload)
         except DecodeError:
             return
-        if state.sender == "world":
+        dt = 1.0 / self.cfg.sim.frame_hz
+        if abs(state.sim_time - state.frame * dt) <= dt / 2 \
+                and state.sim_time <= self.cfg.sim.max_sim_time_s + dt:
             self.sim_time = max(self.sim_time, state.sim_time)
 
     def run(self, stop: threading.Event) -> dict:

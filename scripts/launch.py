@@ -38,6 +38,7 @@ from common.cli import (  # noqa: E402
 )
 from common.config import ConfigError, MissionConfig  # noqa: E402
 from common.files import write_json  # noqa: E402
+from common.messages import MissionPhase  # noqa: E402
 from common.process import (  # noqa: E402
     EXIT_FAILED,
     EXIT_INTERRUPTED,
@@ -47,7 +48,10 @@ from common.process import (  # noqa: E402
 )
 from coordinator.evaluation import evaluate_run  # noqa: E402
 from coordinator.figures import write_figures  # noqa: E402
+from coordinator.mission_log import read_log  # noqa: E402
 from coordinator.recorder import READY as RECORDER_READY  # noqa: E402
+from coordinator.recorder import RECORDING  # noqa: E402
+from coordinator.recording import read_recording  # noqa: E402
 from coordinator.summary import write_summary  # noqa: E402
 
 GRACE_S = 5.0
@@ -65,6 +69,7 @@ class Layout(StrEnum):
 
 
 MISSION_ROLES = ("world", "coordinator", "agent")  # the others serve or watch the mission
+MAX_RESTARTS = 3  # of a coordinator that died, each from its journal
 READY_TIMEOUT_S = 20.0
 
 
@@ -148,9 +153,10 @@ class Supervisor:
         self.run_dir = run_dir
         self.children: list[Child] = []
         self.stopping = False
+        self.failure = ""  # why the mission was cut short, in words
 
-    def start(self, child: Child) -> None:
-        child.log = self.run_dir / f"{child.name}.log"
+    def start(self, child: Child, log_name: str | None = None) -> None:
+        child.log = self.run_dir / f"{log_name or child.name}.log"
         with child.log.open("wb") as out:
             child.proc = subprocess.Popen(child.argv, stdout=None if child.foreground else out,
                                           stderr=out if child.foreground else subprocess.STDOUT,
@@ -186,7 +192,7 @@ class Supervisor:
 
     def _write_manifest(self) -> None:
         rows = [{"role": c.role, "id": c.id, "pid": c.proc.pid if c.proc else None,
-                 "log": str(c.log)} for c in self.children]
+                 "log": str(c.log), "argv": c.argv} for c in self.children]
         tmp = self.run_dir / "processes.json.tmp"
         tmp.write_text(json.dumps(rows, indent=2))
         tmp.replace(self.run_dir / "processes.json")
@@ -250,6 +256,7 @@ def watch_mission(sup: Supervisor, children: list[Child], echo: bool = True) -> 
     watched = [c for c in children if c.role != "dashboard"]
     dashboards = [c for c in children if c.role == "dashboard"]
     ended: float | None = None  # when the world and the coordinator had both exited
+    restarts = 0
     while any(c.role in MISSION_ROLES for c in watched):
         progress.poll()
         if ended is None and not any(c.role in ("world", "coordinator") for c in watched):
@@ -273,8 +280,23 @@ def watch_mission(sup: Supervisor, children: list[Child], echo: bool = True) -> 
                 print(f"launcher: {c.name} died: {describe_exit(code)}; the mission goes on "
                       f"without it (see {c.log})", file=sys.stderr, flush=True)
                 continue
+            if c.role == "coordinator" and code not in (EXIT_USAGE, EXIT_TIMEOUT) \
+                    and restarts < MAX_RESTARTS and "--run-dir" in c.argv:
+                restarts += 1
+                print(f"launcher: the coordinator died: {describe_exit(code)}; restarting it "
+                      f"from its journal ({restarts}/{MAX_RESTARTS})", file=sys.stderr,
+                      flush=True)
+                again = Child(c.role, c.id, [*c.argv, *([] if "--recover" in c.argv
+                                                      else ["--recover"])])
+                sup.start(again, log_name=f"{c.name}-{restarts}")
+                watched.append(again)
+                if progress.log is not None:  # echo the new log's lines
+                    progress.log, progress.offset = again.log, 0
+                continue
             print(f"launcher: {c.name} failed: {describe_exit(code)}; see {c.log}\n"
                   f"{tail(c.log)}", file=sys.stderr)
+            sup.failure = f"the {c.name} process failed: {describe_exit(code)}"
+            let_notice(watched)
             return EXIT_TIMEOUT if code == EXIT_TIMEOUT else EXIT_FAILED
         for c in list(dashboards):
             code = c.proc.poll() if c.proc else None
@@ -286,6 +308,19 @@ def watch_mission(sup: Supervisor, children: list[Child], echo: bool = True) -> 
         time.sleep(0.1)
     progress.poll()
     return EXIT_OK
+
+
+def let_notice(children: list[Child], wait_s: float = GRACE_S) -> None:
+    """Give the mission's other processes ``wait_s`` to notice a failure and exit by
+    themselves (each says why in its log) before they are stopped."""
+    deadline = time.monotonic() + wait_s
+    for c in children:
+        if c.role in MISSION_ROLES and c.proc is not None:
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                c.proc.wait(max(0.0, deadline - time.monotonic()))
+            code = c.proc.poll()
+            if code is not None:
+                print(f"launcher: {c.name} exited: {describe_exit(code)}", file=sys.stderr)
 
 
 def watch(sup: Supervisor, children: list[Child]) -> int:
@@ -366,8 +401,12 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_USAGE
     stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
     run_dir = args.run_dir or ROOT / "runs" / f"{stamp}-{cfg.name}"
-    run_dir.mkdir(parents=True, exist_ok=True)
-    write_json(run_dir / "mission.json", asdict(cfg))  # the whole configuration, as run
+    try:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        write_json(run_dir / "mission.json", asdict(cfg))  # the whole configuration, as run
+    except OSError as exc:
+        print(f"run_swarm: error: --run-dir {run_dir}: {exc.strerror or exc}", file=sys.stderr)
+        return EXIT_USAGE
     what = f"goto {args.goto}" if args.goto else f"scan with the {cfg.coverage.allocator} allocator"
     print(f"launcher: mission {cfg.name!r}, {cfg.drones} drone(s), {what}, "
           f"run directory {run_dir}", flush=True)
@@ -407,6 +446,8 @@ def main(argv: list[str] | None = None) -> int:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
         sup.stop_all()
+    if sup.failure and args.goto is None:
+        write_aborted_report(run_dir, sup.failure, time.monotonic() - wall0)
     if code == EXIT_OK:
         report = write_report(run_dir, time.monotonic() - wall0)
         if report is not None:
@@ -418,6 +459,29 @@ def main(argv: list[str] | None = None) -> int:
             return EXIT_FAILED
         print(f"launcher: mission {outcome}")
     return code
+
+
+def write_aborted_report(run_dir: Path, reason: str, wall_s: float) -> dict:
+    """``report.json`` of a mission cut short: the outcome, why, and how far it got as the
+    recording shows it (the world's ground truth files may be missing)."""
+    report: dict = {"outcome": MissionPhase.ABORTED.value, "reason": reason,
+                    "wall_time_s": round(wall_s, 2)}
+    recording = run_dir / RECORDING
+    if recording.exists():
+        log = read_log(read_recording(recording))
+        if log.status is not None:
+            st = log.status
+            report.update(sim_time_s=round(st.sim_time, 3), phase_reached=st.phase,
+                          coverage={"cells_total": st.cells_total,
+                                    "cells_scanned": st.cells_scanned,
+                                    "cells_unreachable": st.cells_unreachable},
+                          persons_found=st.persons_found, persons_served=st.persons_served)
+        report["events"] = [{"sim_time_s": round(e.sim_time, 3), "kind": e.kind,
+                             "drone": e.drone_id, "detail": e.detail} for e in log.events]
+    write_json(run_dir / "report.json", report)
+    print(f"launcher: mission aborted: {reason}; report in {run_dir / 'report.json'}",
+          file=sys.stderr, flush=True)
+    return report
 
 
 def write_figures_and_summary(run_dir: Path, report: dict) -> None:

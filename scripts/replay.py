@@ -62,20 +62,24 @@ def main(argv: list[str] | None = None) -> int:
     if not args.speed >= 0:
         print(f"replay: error: --speed {args.speed}: must be 0 or more", file=sys.stderr)
         return EXIT_USAGE
+    if args.mission is not None and not valid_name(args.mission):
+        print(f"replay: error: --mission {args.mission!r}: letters, digits, '_' and '-' only",
+              file=sys.stderr)
+        return EXIT_USAGE
     recording = read_recording(source)
     try:
         cfg = mission_config(recording)
     except ValueError as exc:
         print(f"replay: error: {source}: {exc}", file=sys.stderr)
         return EXIT_USAGE
-    name = args.mission or f"{cfg.name}-replay"[-64:]
-    if not valid_name(name):
-        print(f"replay: error: --mission {name!r}: letters, digits, '_' and '-' only",
-              file=sys.stderr)
-        return EXIT_USAGE
+    name = args.mission or f"{cfg.name[:57]}-replay"
     out = args.out or args.run_dir / "replay"
-    out.mkdir(parents=True, exist_ok=True)
-    write_json(out / "mission.json", asdict(replace(cfg, name=name)))
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        write_json(out / "mission.json", asdict(replace(cfg, name=name)))
+    except OSError as exc:
+        print(f"replay: error: --out {out}: {exc.strerror or exc}", file=sys.stderr)
+        return EXIT_USAGE
     mission = ["--scenario", str(out / "mission.json"), "--mission", name]
     port = free_port()
     py = [sys.executable, "-m"]

@@ -48,6 +48,7 @@ log = logging.getLogger(__name__)
 AGENT_ROLE = "agent"
 DROP_BELOW_M = 0.1  # a package is released this far under the drone's centre
 DROP_EVERY_S = 2.0  # at most one package per drone this often
+DROP_LATE_S = 1.0  # a release asked for at a frame older than this is stale
 LANDED_SPEED_MPS = 0.05  # a package slower than this, resting, has landed
 
 
@@ -140,6 +141,11 @@ class WorldNode:
             return None
         if item[0] == "mission":
             status: MissionStatus = item[1]
+            if status.sim_time > self.sim_time + self.frame_dt:  # its clock follows ours
+                self.bus.reject("mission", self.bus.keys.mission_status,
+                                f"sim time {status.sim_time} is in the future (now "
+                                f"{self.sim_time})")
+                return None
             if MissionPhase(status.phase).final and not self.mission_over:
                 self.mission_over = f"mission {status.phase}: {status.detail}"
                 log.info("coordinator: %s", self.mission_over)
@@ -153,6 +159,10 @@ class WorldNode:
             self.bus.reject("cmd", f"drone/{cmd.sender}/cmd",
                             f"frame {cmd.frame} is in the future (now {self.frame})")
             return None
+        if cmd.frame <= link.cmd_frame:
+            self.bus.reject("cmd", f"drone/{cmd.sender}/cmd",
+                            f"frame {cmd.frame} already answered")
+            return None
         if not link.responsive:
             link.responsive = True
             self.event(EventKind.AGENT_BACK, cmd.sender, f"answered frame {cmd.frame}")
@@ -161,12 +171,17 @@ class WorldNode:
             link.rpm = np.asarray(cmd.rpm, float)
             link.cmd_frame, link.fresh = cmd.frame, True
             return cmd.sender
+        self.bus.reject("cmd", f"drone/{cmd.sender}/cmd",
+                        f"frame {cmd.frame} is past (now {self.frame})")
         return None
 
     def _drop(self, msg: PackageDrop) -> None:
         key = self.bus.keys.drone_drop(msg.sender)
         if msg.sender not in self.index:
             self.bus.reject("drop", key, "no such drone in this world")
+            return
+        if not 0 <= self.frame - msg.frame <= DROP_LATE_S / self.frame_dt:
+            self.bus.reject("drop", key, f"frame {msg.frame} is not recent (now {self.frame})")
             return
         last = max((k.dropped_at for k in self.packages if k.drone == msg.sender), default=None)
         if last is not None and self.sim_time - last < DROP_EVERY_S:

@@ -18,7 +18,8 @@ from coordinator.node import CoordinatorNode
 
 def report(sender="d1", origin=(5.0, 5.0, 1.5), ends=((6.0, 5.0),), hits=(1,),
            sim_time=1.0) -> ObstacleReport:
-    return ObstacleReport(sender, 10, sim_time, origin, np.array(ends, "<f4").tobytes(),
+    return ObstacleReport(sender, round(sim_time * 48), sim_time, origin,
+                          np.array(ends, "<f4").tobytes(),
                           bytes(hits))
 
 
@@ -108,9 +109,9 @@ def test_hostile_person_reports_and_statuses_leave_the_mission_untouched(make_bu
     persons = attacker.session.declare_publisher(keys.drone_person("d1"))
     status = attacker.session.declare_publisher(keys.drone_status("d9"))
     wait_until(lambda: persons.matching_status.matching and status.matching_status.matching)
-    good = PersonReport("d1", 10, 1.0, (5.0, 5.0, 0.1))
-    for payload in (encode(PersonReport("d1", 10, 1.0, (500.0, 5.0, 0.1))),  # outside
-                    encode(PersonReport("d2", 10, 1.0, (5.0, 5.0, 0.1))),  # not the key's drone
+    good = PersonReport("d1", 48, 1.0, (5.0, 5.0, 0.1))
+    for payload in (encode(PersonReport("d1", 48, 1.0, (500.0, 5.0, 0.1))),  # outside
+                    encode(PersonReport("d2", 48, 1.0, (5.0, 5.0, 0.1))),  # not the key's drone
                     msgpack.packb({**msgpack.unpackb(encode(good)), "position": [1, 2]}),
                     b"\x93garbage"):
         persons.put(payload)

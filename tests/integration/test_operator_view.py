@@ -6,7 +6,6 @@ from __future__ import annotations
 import json
 import signal
 import subprocess
-import uuid
 from collections import Counter
 from pathlib import Path
 
@@ -14,45 +13,36 @@ import matplotlib.image as mpimg
 import pytest
 
 from coordinator.recording import read_recording
-from tests.integration.test_run_swarm import SMALL, launch, pid_alive, wait_for
+from tests.integration.conftest import SMALL
+from tests.integration.test_run_swarm import launch, pid_alive, wait_for
 
 pytestmark = pytest.mark.slow
 PNG = b"\x89PNG\r\n\x1a\n"
 FIGURES = ("fig1_map_paths.png", "fig2_rrt_tree.png", "coverage_time.png", "rescue_path.png")
-PERSON = ("--set", "forest.person_x_m=13.5", "--set", "forest.person_y_m=10.5")
 
 
-@pytest.fixture(scope="module")
-def small_run(repo_root: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """One real mission on a 20 m x 20 m forest, two scouts and the rescue drone."""
-    run_dir = tmp_path_factory.mktemp("operator")
-    proc = launch(repo_root, "--no-dashboard", *SMALL, *PERSON, "--mission",
-                  f"t{uuid.uuid4().hex[:12]}", "--run-dir", str(run_dir))
-    _, err = proc.communicate(timeout=300)
-    assert proc.returncode == 0, err[-3000:]
-    return run_dir
-
-
-def test_the_run_directory_holds_figures_a_summary_and_the_processes(small_run: Path) -> None:
+def test_the_run_directory_holds_figures_a_summary_and_the_processes(small_run) -> None:
+    run_dir, _ = small_run
     for name in FIGURES:
-        data = (small_run / name).read_bytes()
+        data = (run_dir / name).read_bytes()
         assert data.startswith(PNG), name
-        height, width = mpimg.imread(small_run / name).shape[:2]
+        height, width = mpimg.imread(run_dir / name).shape[:2]
         assert width >= 400 and height >= 300, (name, width, height)
-    summary = (small_run / "summary.md").read_text()
-    report = json.loads((small_run / "report.json").read_text())
+    summary = (run_dir / "summary.md").read_text()
+    report = json.loads((run_dir / "report.json").read_text())
     assert "complete" in summary
     assert f"{100 * report['coverage']['area_fraction']:.2f} %" in summary
     for name in FIGURES:
         assert f"]({name})" in summary
-    roles = Counter(p["role"] for p in json.loads((small_run / "processes.json").read_text()))
+    roles = Counter(p["role"] for p in json.loads((run_dir / "processes.json").read_text()))
     assert roles == {"recorder": 1, "world": 1, "coordinator": 1, "agent": 3}
 
 
-def test_the_recording_holds_every_message_the_processes_sent(small_run: Path) -> None:
-    recording = read_recording(small_run / "recording.mcap")
+def test_the_recording_holds_every_message_the_processes_sent(small_run) -> None:
+    run_dir, _ = small_run
+    recording = read_recording(run_dir / "recording.mcap")
     assert recording.complete
-    report = json.loads((small_run / "report.json").read_text())
+    report = json.loads((run_dir / "report.json").read_text())
     sent: Counter[str] = Counter()
     for per_key in report["bus"]["sent"].values():
         sent.update(per_key)
@@ -65,14 +55,15 @@ def test_the_recording_holds_every_message_the_processes_sent(small_run: Path) -
 
 
 def test_a_replay_over_the_bus_reproduces_the_reported_coverage(repo_root: Path,
-                                                                small_run: Path) -> None:
-    out = small_run / "replayed"
-    proc = subprocess.run([str(repo_root / "scripts" / "replay.sh"), str(small_run), "--speed",
+                                                                small_run) -> None:
+    run_dir, _ = small_run
+    out = run_dir / "replayed"
+    proc = subprocess.run([str(repo_root / "scripts" / "replay.sh"), str(run_dir), "--speed",
                            "0", "--no-dashboard", "--out", str(out)],
                           capture_output=True, text=True, timeout=300, cwd=repo_root)
     assert proc.returncode == 0, proc.stderr[-3000:]
     replayed = json.loads((out / "replay_report.json").read_text())
-    report = json.loads((small_run / "report.json").read_text())
+    report = json.loads((run_dir / "report.json").read_text())
     assert replayed["replayed_messages"] == replayed["source_messages"] > 10_000
     assert replayed["coverage"]["area_fraction"] == pytest.approx(
         report["coverage"]["area_fraction"], abs=1e-9)
@@ -90,8 +81,8 @@ def test_sigint_mid_mission_stops_every_process_and_the_dashboard_reported(
 
     wait_for(all_started, 60, "every process to start")
     coordinator_log = tmp_path / "coordinator.log"
-    wait_for(lambda: "progress: " in coordinator_log.read_text() or proc.poll() is not None,
-             90, "the mission to be under way")
+    wait_for(lambda: "progress: scanning" in coordinator_log.read_text()
+             or proc.poll() is not None, 90, "the mission to be under way")
     pids = [p["pid"] for p in json.loads(manifest.read_text())]
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=60)
@@ -99,4 +90,4 @@ def test_sigint_mid_mission_stops_every_process_and_the_dashboard_reported(
     assert "stopping every process" in err
     assert not [pid for pid in pids if pid_alive(pid)]
     assert "dashboard" in {p["role"] for p in json.loads(manifest.read_text())}
-    assert "scanning" in out  # the dashboard's plain status lines went to standard output
+    assert " | sim " in out and " | coverage " in out  # the dashboard's plain status lines

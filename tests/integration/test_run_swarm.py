@@ -11,6 +11,9 @@ from pathlib import Path
 
 import pytest
 
+from scripts.launch import main as launcher_main
+from tests.integration.conftest import PERSON_AT, SMALL
+
 pytestmark = pytest.mark.slow
 NO_TREES = ("--set", "forest.trees=0")  # the goto flight flies straight: nothing to plan around
 
@@ -29,6 +32,13 @@ def pid_alive(pid: int) -> bool:
     return True
 
 
+def cells_scanned(coordinator_log: Path) -> int:
+    """The cells scanned in the coordinator's last progress line (0 before the first)."""
+    text = coordinator_log.read_text() if coordinator_log.exists() else ""
+    lines = [x for x in text.splitlines() if "cells scanned" in x]
+    return int(lines[-1].split(" s sim, ")[1].split("/")[0]) if lines else 0
+
+
 def wait_for(condition, timeout: float, what: str) -> None:
     deadline = time.monotonic() + timeout
     while not condition():
@@ -45,7 +55,8 @@ def test_one_drone_flies_to_its_target_and_the_launcher_exits_0(repo_root, tmp_p
     assert proc.returncode == 0, err
     assert "mission complete" in out
     roles = {(p["role"], p["id"]) for p in json.loads((tmp_path / "processes.json").read_text())}
-    assert roles == {("world", "world"), ("coordinator", "coordinator"), ("agent", "d1")}
+    assert roles == {("recorder", "recorder"), ("world", "world"),
+                     ("coordinator", "coordinator"), ("agent", "d1")}
     assert "landed" in (tmp_path / "agent-d1.log").read_text()
     report = json.loads((tmp_path / "report.json").read_text())
     assert report["collisions"] == 0 and report["map"]["occupied_cells"] == 0  # no trees
@@ -61,14 +72,13 @@ def test_a_flight_that_cannot_finish_in_time_fails_naming_the_cause(repo_root, t
     assert "agent-d1 failed" in err and "sim-time limit" in err
 
 
-@pytest.mark.parametrize("sig, delay", [(signal.SIGINT, 0.0), (signal.SIGINT, 2.5),
-                                        (signal.SIGTERM, 1.0)])
+@pytest.mark.parametrize("sig, delay", [(signal.SIGTERM, 0.5)])  # SIGINT: test_operator_view
 def test_a_signal_stops_every_process_it_started(repo_root, tmp_path, mission, sig,
                                                  delay) -> None:
     proc = launch(repo_root, "--drones", "2", "--goto", "20,20,2", "--no-dashboard",
                   "--mission", mission, "--run-dir", str(tmp_path))
     manifest = tmp_path / "processes.json"
-    wait_for(lambda: manifest.exists() and len(json.loads(manifest.read_text())) == 4, 60,
+    wait_for(lambda: manifest.exists() and len(json.loads(manifest.read_text())) == 5, 60,
              "every process to start")
     time.sleep(delay)  # at different moments of the mission: start-up, flight
     proc.send_signal(sig)
@@ -89,28 +99,53 @@ def test_a_signal_stops_every_process_it_started(repo_root, tmp_path, mission, s
     (["--allocator", "dfs"], "coverage.allocator: 'dfs' is not one of balanced, bfs"),
     (["--set", "coverage.altitude_m=1.0"], "coverage.altitude_m: at 1.0 m the detector sees"),
     (["--seed", "-1"], "seed: -1 is outside the allowed range"),
+    (["--realtime", "0"], "sim.realtime_factor: 0.0 is outside the allowed range"),
+    (["--mission", "a/b"], "name: 'a/b' must be 1-64 letters"),
+    (["--scenario", "/no/such.toml"], "config file /no/such.toml: No such file"),
+    (["--run-dir", "/proc/no/such"], "--run-dir /proc/no/such: No such file"),
 ])
-def test_bad_options_exit_2_naming_the_field(repo_root, tmp_path, args, message) -> None:
-    proc = launch(repo_root, *args, "--no-dashboard", "--run-dir", str(tmp_path))
-    _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 2
-    assert message in err
+def test_bad_options_exit_2_naming_the_field(tmp_path, capsys, args, message) -> None:
+    """The launcher's own validation, called in-process (the next test goes through the
+    shell script)."""
+    run_dir = [] if "--run-dir" in args else ["--run-dir", str(tmp_path)]
+    try:
+        code = launcher_main([*args, "--no-dashboard", *run_dir])
+    except SystemExit as exc:  # argparse's own refusals
+        code = exc.code
+    err = capsys.readouterr().err
+    assert code == 2
+    assert message in err and "Traceback" not in err
     assert not (tmp_path / "processes.json").exists()
 
 
-SMALL = ("--drones", "2", "--set", "forest.width_m=20", "--set", "forest.height_m=20",
-         "--set", "forest.trees=100")
-PERSON_AT = ("--set", "forest.person_x_m=13.5", "--set", "forest.person_y_m=10.5")
+def test_a_bad_option_through_run_swarm_exits_2_before_anything_starts(repo_root,
+                                                                        tmp_path) -> None:
+    proc = launch(repo_root, "--set", "forest.trees=-5", "--run-dir", str(tmp_path))
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 2
+    assert "run_swarm: error: forest.trees: -5 is outside the allowed range" in err
+    assert not (tmp_path / "processes.json").exists()
 
 
-def test_two_scouts_scan_a_small_forest_completely_and_come_home(repo_root, tmp_path,
-                                                                  mission) -> None:
+@pytest.mark.parametrize("args, message", [
+    (["/no/such/run"], "/no/such/run/recording.mcap: no such file"),
+    (["RUN", "--speed", "-1"], "--speed -1.0: must be 0 or more"),
+    (["RUN", "--mission", "a b"], "--mission 'a b'"),
+])
+def test_bad_replay_options_exit_2_naming_the_field(repo_root, tmp_path, args,
+                                                    message) -> None:
+    (tmp_path / "recording.mcap").write_bytes(b"")
+    args = [str(tmp_path) if a == "RUN" else a for a in args]
+    proc = subprocess.run([str(repo_root / "scripts" / "replay.sh"), *args], capture_output=True,
+                          text=True, timeout=60)
+    assert proc.returncode == 2 and message in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_two_scouts_scan_a_small_forest_completely_and_come_home(small_run) -> None:
     """...and the person lying at a known spot is found, served and relief lands on them."""
-    proc = launch(repo_root, "--no-dashboard", *SMALL, *PERSON_AT, "--mission", mission,
-                  "--run-dir", str(tmp_path))
-    out, err = proc.communicate(timeout=300)
-    assert proc.returncode == 0, err[-3000:]
-    assert "mission complete" in out
+    tmp_path, proc = small_run
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "mission complete" in proc.stdout
     report = json.loads((tmp_path / "report.json").read_text())
     assert report["outcome"] == "complete" and report["allocator"] == "balanced"
     assert report["coverage"]["area_fraction"] >= 0.99
@@ -164,13 +199,7 @@ def test_a_scout_killed_mid_mission_is_replaced_and_the_scan_still_completes(
     proc = launch(repo_root, "--no-dashboard", *SMALL, "--mission", mission,
                   "--run-dir", str(tmp_path))
     coordinator_log = tmp_path / "coordinator.log"
-
-    def scanned() -> int:
-        lines = [x for x in coordinator_log.read_text().splitlines() if "cells scanned" in x] \
-            if coordinator_log.exists() else []
-        return int(lines[-1].split(" s sim, ")[1].split("/")[0]) if lines else 0
-
-    wait_for(lambda: scanned() >= 6, 120, "a few cells scanned")
+    wait_for(lambda: cells_scanned(coordinator_log) >= 6, 120, "a few cells scanned")
     victim = next(p for p in json.loads((tmp_path / "processes.json").read_text())
                   if p["id"] == "d2")
     os.kill(victim["pid"], signal.SIGKILL)

@@ -96,3 +96,43 @@ def test_a_long_tour_is_planned_ahead_in_pieces_and_extended_on_the_move() -> No
     assert nav._planned < len(goals)  # not everything at once
     fly(nav, np.array([2.0, 2.0]), 48 * 120)
     assert nav.state is NavState.ARRIVED and nav.reached == len(goals)
+
+
+def test_a_paused_tour_passes_the_goal_ahead_comes_to_rest_on_its_path_and_goes_on() -> None:
+    """The coordinator is gone: finish the cell ahead, hold on the path; resume when back."""
+    trees = np.array([[6.0, 8.5, 0.3], [10.0, 11.5, 0.3], [14.0, 8.5, 0.3]])
+    grid = blocked_from_circles(GEOMETRY, trees, 0.35)
+    goals = [(4.0, 10.0), (8.0, 10.0), (12.0, 10.0), (16.0, 10.0)]
+    nav = Navigator(goals, 2.0, CFG.planning, *MOTION, np.random.default_rng(0), pass_radius=0.5)
+    nav.update_map(grid)
+    xy, t = np.array([2.0, 10.0]), [0.0]
+    track = []
+
+    def run(frames: int) -> None:
+        nonlocal xy
+        for _ in range(frames):
+            sp = nav.step(xy, 1 / 48, lambda: t[0])
+            xy = xy + sp.velocity[:2] / 48
+            t[0] += 1 / 48
+            track.append(xy.copy())
+
+    while nav.passed < 1:
+        run(1)
+    nav.pause()
+    for _ in range(48 * 10):
+        run(1)
+        if nav.at_rest:
+            break
+    assert nav.passed == 2 and nav.pausing and nav.at_rest  # the goal ahead, then rest
+    assert 8.0 < xy[0] < 10.0  # braked along the path just after the goal
+    rest = xy.copy()
+    run(48 * 2)
+    assert np.linalg.norm(xy - rest) < 1e-6  # it holds
+    assert all(grid.segment_free(*a, *b) for a, b in zip(track, track[1:]))
+    nav.resume()
+    for _ in range(48 * 30):
+        run(1)
+        if nav.state is NavState.ARRIVED:
+            break
+    assert nav.state is NavState.ARRIVED and nav.reached == 4 and not nav.skipped
+    assert all(grid.segment_free(*a, *b) for a, b in zip(track, track[1:]))
