@@ -48,6 +48,7 @@ class TaskFlight:
     planning_ms: list[float] = field(default_factory=list)  # CPU time of every RRT* leg
     totals: dict[str, int] = field(default_factory=lambda: {"legs": 0, "replans": 0,
                                                             "skipped": 0})
+    coordinator_gone: bool = False  # paused: scans hold after the cell ahead
     _pending: Task | None = None
     _grid: BlockedGrid | None = None
     _plan_grid: BlockedGrid | None = None
@@ -118,13 +119,16 @@ class TaskFlight:
 
     def pause(self) -> None:
         """The coordinator is gone: finish the cell ahead of a scan, then hold there (a rescue,
-        a return or a landing goes on: each is whole without the coordinator)."""
+        a return or a landing goes on: each is whole without the coordinator). A scan begun
+        while it is gone (after a take-off) pauses at once."""
+        self.coordinator_gone = True
         if self.navigator is not None and self.task is not None \
                 and self.task.kind == TaskKind.SCAN:
             self.navigator.pause()
 
     def resume(self) -> None:
         """The coordinator is back: go on with the scan from where the drone holds."""
+        self.coordinator_gone = False
         nav = self.navigator
         if nav is None or not nav.pausing:
             if nav is not None:
@@ -208,6 +212,8 @@ class TaskFlight:
                                  "planned_m": None, "delivered_at_s": None, "reason": ""})
         if self._grid is not None:
             self.navigator.update_map(self._grid, self._plan_grid)
+        if self.coordinator_gone and task.kind == TaskKind.SCAN:
+            self.navigator.pause()
         self.mode = AgentMode.FLYING
 
     def _navigate(self, t: float, position: np.ndarray, dt: float) -> Setpoint:

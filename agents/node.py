@@ -49,6 +49,8 @@ from common.messages import (
 log = logging.getLogger(__name__)
 STATUS_EVERY = 24  # frames between status messages (2 Hz at 48 Hz)
 RECENT_FRAMES = 48  # states kept to transform scans that arrive late
+FRAME_SLACK = 48  # frames a state may lie ahead of the newest, plus...
+MAX_RTF = 1000.0  # ...this many sim s per wall s since it came (the config's top speed)
 WORLD_GRACE_S = 1.0  # wall s the world's token may be gone before the mission's end arrives
 MIN_REPORT_ALTITUDE_M = 0.3  # below this the levelled lidar would sweep the ground clutter
 INFLATE_EVERY_S = 0.5  # sim s between rebuilds of the inflated map (a distance transform)
@@ -105,6 +107,8 @@ class AgentNode:
         self.dt = cfg.sim.steps_per_frame / cfg.sim.physics_hz
         self.last_frame = -1
         self.clock = 0.0  # sim time [s] of the newest state received
+        self._state_wall = time.monotonic()  # wall time [s] the newest state came
+        self._unheard: list[PersonReport] = []  # sent while the coordinator was gone
         self.cells = GridGeometry(cfg.forest.width_m, cfg.forest.height_m,
                                   cfg.coverage.cell_m).size  # coverage cells
         self.recent: dict[int, DroneState] = {}  # the last few states by frame
@@ -259,6 +263,8 @@ class AgentNode:
         report = PersonReport(self.drone_id, sighting.frame, sighting.sim_time,
                               (float(where[0]), float(where[1]), float(where[2])))
         self._persons.put(report)
+        if self.coordinator_present is False:  # nobody heard it: again when it is back
+            self._unheard.append(report)
         return report
 
     def _apply_update(self, update: MapUpdate) -> None:
@@ -307,6 +313,11 @@ class AgentNode:
         """Why ``state`` cannot be the world's (the codec checked its form), or None."""
         if state.frame <= self.last_frame or state.frame in self.recent:
             return f"frame {state.frame} already seen"
+        newest = max(self.last_frame, max(self.recent, default=-1))
+        reach = newest + FRAME_SLACK + MAX_RTF * self.cfg.sim.frame_hz * max(
+            time.monotonic() - self._state_wall, 0.0)
+        if state.frame > reach:
+            return f"frame {state.frame} is far ahead of frame {newest}"
         if abs(state.sim_time - state.frame * self.dt) > self.dt / 2:
             return f"sim time {state.sim_time} does not match frame {state.frame}"
         if state.sim_time > self.cfg.sim.max_sim_time_s + self.dt:
@@ -330,6 +341,7 @@ class AgentNode:
                     continue
                 self.recent[msg.frame] = msg
                 self.clock = max(self.clock, msg.sim_time)
+                self._state_wall = time.monotonic()
                 if newest is None or msg.frame > newest.frame:
                     newest = msg
             elif isinstance(msg, LidarScan):
@@ -362,8 +374,12 @@ class AgentNode:
         if not isinstance(self.flight, TaskFlight) or was is None or was == present:
             return
         if present:
-            log.info("%s: the coordinator is back: going on", self.drone_id)
+            log.info("%s: the coordinator is back: going on (%d person reports sent again)",
+                     self.drone_id, len(self._unheard))
             self.flight.resume()
+            for report in self._unheard:
+                self._persons.put(report)
+            self._unheard.clear()
         else:
             log.warning("%s: the coordinator is gone: finishing the cell ahead, then holding",
                         self.drone_id)

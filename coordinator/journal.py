@@ -28,7 +28,11 @@ class Journal:
         self.folder = Path(folder)
         self.folder.mkdir(parents=True, exist_ok=True)
         self.generation = _newest(self.folder, "snapshot") or 0
-        self._log = (self.folder / f"log-{self.generation}.bin").open("ab")
+        path = self.folder / f"log-{self.generation}.bin"
+        if path.exists():  # cut a torn tail off: what is appended must stay readable
+            with path.open("r+b") as f:
+                f.truncate(whole_length(f.read()))
+        self._log = path.open("ab")
         self._pending: list[bytes] = []
         self.records = 0
 
@@ -86,15 +90,23 @@ def recover(folder: Path) -> tuple[Any | None, list[tuple[str, Any]]]:
 
 def read_log(data: bytes) -> list[tuple[str, Any]]:
     """The whole records of a log, up to the first torn or corrupt one."""
-    out, at = [], 0
+    return [pickle.loads(payload) for payload in _payloads(data)]
+
+
+def whole_length(data: bytes) -> int:
+    """The bytes of a log up to the end of its last whole record."""
+    return sum(HEADER.size + len(payload) for payload in _payloads(data))
+
+
+def _payloads(data: bytes):
+    at = 0
     while at + HEADER.size <= len(data):
         length, crc = HEADER.unpack_from(data, at)
         payload = data[at + HEADER.size: at + HEADER.size + length]
         if len(payload) < length or zlib.crc32(payload) != crc:
-            break
-        out.append(pickle.loads(payload))
+            return
+        yield payload
         at += HEADER.size + length
-    return out
 
 
 def _newest(folder: Path, stem: str) -> int | None:

@@ -43,7 +43,8 @@ class MissionLog:
         """Coverage cells (col, row) the coordinator last judged unreachable."""
         if self.status is None:
             return []
-        nx = round(self.cfg.forest.width_m / self.cfg.coverage.cell_m)
+        nx = GridGeometry(self.cfg.forest.width_m, self.cfg.forest.height_m,
+                          self.cfg.coverage.cell_m).nx
         flat = np.flatnonzero(self.status.cell_array == CellStatus.UNREACHABLE)
         return [(int(k % nx), int(k // nx)) for k in flat]
 

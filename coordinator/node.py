@@ -53,8 +53,9 @@ PROGRESS_EVERY_S = 5.0  # sim s between progress lines in the log
 FINAL_GRACE_S = 5.0  # wall s the final status is repeated while waiting for the world to stop
 SNAPSHOT_EVERY_S = 5.0  # wall s between snapshots of the journal
 WORLD_GRACE_S = 1.0  # wall s the world's token may be gone before its stop event arrives
-CLOCK_JUMP_S = 60.0  # sim s a message may lie ahead of the coordinator's clock
-STALE_S = 30.0  # sim s a message may lie behind it
+CLOCK_JUMP_S = 10.0  # sim s a message may lie ahead of the coordinator's clock, plus...
+MAX_RTF = 1000.0  # ...this many sim s per wall s since the clock last moved (the config's top)
+RECOVERY_GRACE_S = 3.0  # wall s after a restart before absent drones count as lost
 
 
 def report_problem(cfg: MissionConfig, report: ObstacleReport) -> str | None:
@@ -95,7 +96,7 @@ class CoordinatorNode:
         self.update_bytes = 0
         self.merge_s: list[float] = []
         self.world_stopped = False
-        self._resync = recover  # a restart: the agents' clock has run on meanwhile
+        self._ticked_at = time.time()  # wall time [s, epoch] the clock last moved
         self._last_report: dict[str, float] = {}
         self._inbox: queue.SimpleQueue[tuple] = queue.SimpleQueue()
         keys = bus.keys
@@ -128,13 +129,15 @@ class CoordinatorNode:
                 self.recovered = self._recover(journal)
             elif journal.exists():
                 shutil.rmtree(journal)
-            self._resync = recover  # replaying the log moved the clock
             self.journal = Journal(journal)
             self.journal.snapshot(self._state())  # a clean base (and log) for this run
             self._next_snapshot = time.monotonic() + SNAPSHOT_EVERY_S
         self._mission_blob = pickle.dumps(self.dispatcher) if self.journal else b""
         self._snapshots = bus.serve(keys.map_snapshot)
-        self.world_gone_at: float | None = None  # wall time the world's token vanished
+        # wall time the world's token vanished; after a restart, until the world's shows up
+        self.world_gone_at: float | None = time.monotonic() + RECOVERY_GRACE_S \
+            if recover else None
+        self._recovered_at = time.monotonic() if recover else None
         bus.watch_alive(keys.all_alive("world"), lambda _id, up: self._inbox.put(("world", up)))
         self._token = bus.declare_token("coordinator", "coordinator")
 
@@ -165,24 +168,24 @@ class CoordinatorNode:
 
     def time_problem(self, frame: int, sim_time: float) -> str | None:
         """Why a message of control frame ``frame`` at ``sim_time`` [s] cannot be from this
-        mission now (None if it can): its time must be its frame's, within the mission's limit,
-        at most ``CLOCK_JUMP_S`` ahead of the coordinator's clock (not checked right after a
-        recovery, until a message moved the clock) and ``STALE_S`` behind it."""
+        mission now (None if it can): its time must be its frame's, within the mission's
+        limit, and no further ahead of the coordinator's clock than the sim can have run since
+        the clock last moved (``CLOCK_JUMP_S`` plus ``MAX_RTF`` times the wall time since), so
+        that no pause of the traffic, and no restart, ever locks genuine messages out."""
         dt = 1.0 / self.cfg.sim.frame_hz
         if abs(sim_time - frame * dt) > dt / 2:
             return f"sim time {sim_time} s is not that of frame {frame}"
         if sim_time > self.cfg.sim.max_sim_time_s + dt:
             return f"sim time {sim_time} s is beyond the mission's {self.cfg.sim.max_sim_time_s} s"
-        if not self._resync and sim_time > self.sim_time + CLOCK_JUMP_S:
+        reach = self.sim_time + CLOCK_JUMP_S + MAX_RTF * max(time.time() - self._ticked_at, 0.0)
+        if sim_time > reach:
             return f"sim time {sim_time} s is far ahead of the mission's {self.sim_time:.2f} s"
-        if sim_time < self.sim_time - STALE_S:
-            return f"sim time {sim_time} s is long past (the mission is at {self.sim_time:.2f} s)"
         return None
 
     def _tick(self, sim_time: float) -> None:
         """Move the clock on to a valid message's sim time [s]."""
-        self.sim_time = max(self.sim_time, sim_time)
-        self._resync = False
+        if sim_time > self.sim_time:
+            self.sim_time, self._ticked_at = sim_time, time.time()
 
     def publish_update(self) -> MapUpdate | None:
         """Publish the cells whose state changed since the last update (None if none did)."""
@@ -247,6 +250,7 @@ class CoordinatorNode:
         if problem := self.time_problem(event.frame, event.sim_time):
             self.bus.reject("world_event", key, problem)
             return
+        self._tick(event.sim_time)
         if event.kind == EventKind.STOPPED:
             self.world_stopped = True
         if not self.dispatch or self.dispatcher.phase is MissionPhase.WAITING:
@@ -294,6 +298,14 @@ class CoordinatorNode:
     def _run_mission(self) -> None:
         d, t = self.dispatcher, self.sim_time
         before = d.phase
+        if self._recovered_at is not None and \
+                time.monotonic() - self._recovered_at > RECOVERY_GRACE_S:
+            self._recovered_at = None  # whoever died while it was gone left no token behind
+            for drone in self.cfg.all_drone_ids:
+                if drone not in self.present and d.phase is not MissionPhase.WAITING:
+                    log.warning("agent %s did not come back while the coordinator was gone",
+                                drone)
+                    d.drone_lost(drone, t)
         if d.phase is MissionPhase.WAITING:
             scouts = [x for x in self.cfg.drone_ids if x in self.present]
             late = time.monotonic() - self._started_wall > self.cfg.sim.startup_timeout_s
@@ -389,7 +401,8 @@ class CoordinatorNode:
         return {"grid": self.grid, "published": self.published, "seq": self.seq,
                 "sim_time": self.sim_time, "reports": self.reports,
                 "last_report": self._last_report, "update_bytes": self.update_bytes,
-                "dispatcher": self.dispatcher, "next_reach": self._next_reach}
+                "dispatcher": self.dispatcher, "next_reach": self._next_reach,
+                "ticked_at": self._ticked_at}
 
     def _recover(self, folder: Path) -> dict[str, int]:
         """Take up the state the journal in ``folder`` kept: the newest snapshot, then every
@@ -400,6 +413,8 @@ class CoordinatorNode:
             self.sim_time, self.reports = state["sim_time"], state["reports"]
             self._last_report, self.update_bytes = state["last_report"], state["update_bytes"]
             self.dispatcher, self._next_reach = state["dispatcher"], state["next_reach"]
+            ticked_at = state["ticked_at"]
+        ticked_at = time.time() if state is None else ticked_at
         counts: Counter[str] = Counter()
         for kind, data in records:
             counts[kind] += 1
@@ -412,6 +427,7 @@ class CoordinatorNode:
             elif kind == "mission":
                 self.dispatcher = pickle.loads(data)
         self.coverage = self.dispatcher.coverage
+        self._ticked_at = ticked_at  # the sim ran on since: the snapshot's wall time bounds it
         self._dirty[:] = self.grid.states() != self.published  # what the replicas lack
         d = self.dispatcher
         log.warning("recovered from the journal (%s snapshot, %s): phase %s at %.1f s sim, map "

@@ -16,7 +16,7 @@ Per run: outcome, coverage, detection time (sim s from the fault to the coordina
 world, wall s until the coordinator said it was gone), coverage time lost against the seed's
 run without a fault. For ``hostile``: crashes, obstacle reports accepted beyond those the agents
 sent (each would have changed map cells: target 0), drops counted. Writes
-``bench_faults.json`` into ``--out``.
+``--json`` (``bench_faults.json``) into ``--out``.
 """
 
 from __future__ import annotations
@@ -40,12 +40,16 @@ from common.codec import DecodeError, decode  # noqa: E402
 from common.keys import Keys  # noqa: E402
 from common.messages import MissionEvent  # noqa: E402
 from coordinator.recording import read_recording  # noqa: E402
+from scripts.bench_hostile import targets  # noqa: E402
 
 RUNS = Path("/tmp/bench_faults")
 FAULTS = ("scout_kill", "scout_stall", "rescue_kill", "coordinator_kill", "world_kill",
           "hostile")
 STALL_S = 5.0
 CELLS = 100
+DRONES = ("d1", "d2", "d3", "r1")
+GHOSTS = ("ghost", "-1", "d999")  # ids of no drone
+HOSTILE_RATE = 400  # hostile messages per second per key
 
 
 def cells_scanned(log: Path) -> int:
@@ -97,10 +101,14 @@ def inject(fault: str, run_dir: Path, proc: subprocess.Popen, rng: random.Random
     if fault == "hostile":
         argv = process(run_dir, "recorder")["argv"]
         hub = argv[argv.index("--listen") + 1]
+        keys = len(targets(Keys(mission), list(DRONES), list(GHOSTS)))
         bench = subprocess.run(
             [sys.executable, str(ROOT / "scripts" / "bench_hostile.py"), "--mission", mission,
-             "--connect", hub, "--count", str(hostile_count), "--drones", "d1,d2,d3,r1"],
+             "--connect", hub, "--count", str(hostile_count * keys), "--rate",
+             str(HOSTILE_RATE), "--drones", ",".join(DRONES), "--ghosts", ",".join(GHOSTS),
+             "--json", str(run_dir / "hostile.json")],
             capture_output=True, text=True, cwd=ROOT)
+        done["hostile_keys"] = keys
         done["hostile_exit"] = bench.returncode
         done["hostile_output"] = bench.stdout[-2000:]
         return done
@@ -147,13 +155,17 @@ def crashed(run_dir: Path) -> list[str]:
 
 
 def hostile_figures(run_dir: Path, report: dict) -> dict:
-    """Obstacle reports the coordinator accepted beyond those the agents sent, drops counted."""
+    """Obstacle reports the coordinator accepted beyond those the agents sent, drops counted,
+    hostile messages that reached the recorder (it hears every key: what the bus delivered)."""
     coord = json.loads((run_dir / "coordinator_results.json").read_text())
     accepted = sum(coord["reports"].values())
     sent = sum(n for per_key in report["bus"]["sent"].values() for k, n in per_key.items()
                if k.endswith("/obstacles"))
     drops = sum(n for per in report["bus"]["dropped"].values() for n in per.values())
-    return {"reports_accepted_beyond_sent": accepted - sent, "drops_counted": drops}
+    genuine = sum(n for per_key in report["bus"]["sent"].values() for n in per_key.values())
+    recorded = report["bus"].get("recorded", {}).get("messages", genuine)
+    return {"reports_accepted_beyond_sent": accepted - sent, "drops_counted": drops,
+            "hostile_reaching_the_recorder": recorded - genuine}
 
 
 def run(fault: str, seed: int, rng: random.Random, hostile_count: int) -> dict:
@@ -179,8 +191,10 @@ def run(fault: str, seed: int, rng: random.Random, hostile_count: int) -> dict:
     if fault not in ("none", "hostile") and done:
         row["detection"] = detection(fault, run_dir, mission, done["wall_ns"])
     if fault == "hostile" and report.get("bus"):
+        sent = json.loads((run_dir / "hostile.json").read_text()) \
+            if (run_dir / "hostile.json").exists() else {}
         row.update(hostile_figures(run_dir, report), hostile_exit=done.get("hostile_exit"),
-                   hostile_output=done.get("hostile_output", ""))
+                   hostile_keys=done.get("hostile_keys"), hostile_sent=sent.get("total", sent))
     if proc.returncode not in (0, 1):
         row["stderr"] = err[-1500:]
     return row
@@ -194,6 +208,7 @@ def main(argv: list[str] | None = None) -> int:
                         help="hostile messages per subscribed key")
     parser.add_argument("--rng-seed", type=int, default=7, help="of the fault moments")
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "figures")
+    parser.add_argument("--json", default="bench_faults.json", help="file name in --out")
     args = parser.parse_args(argv)
     RUNS.mkdir(parents=True, exist_ok=True)
     rng = random.Random(args.rng_seed)
@@ -227,7 +242,7 @@ def main(argv: list[str] | None = None) -> int:
                         "time_lost_median_s": statistics.median(lost) if lost else None,
                         "crashes": sum(bool(r["crashed"]) for r in group)})
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "bench_faults.json").write_text(json.dumps({"runs": rows, "summary": summary},
+    (args.out / args.json).write_text(json.dumps({"runs": rows, "summary": summary},
                                                            indent=2))
     for s in summary:
         print(json.dumps(s))

@@ -43,6 +43,7 @@ from common.process import (  # noqa: E402
     EXIT_FAILED,
     EXIT_INTERRUPTED,
     EXIT_OK,
+    EXIT_PEER_LOST,
     EXIT_TIMEOUT,
     EXIT_USAGE,
 )
@@ -201,6 +202,11 @@ class Supervisor:
         """SIGTERM every running child, wait up to ``GRACE_S``, SIGKILL what is left."""
         self.stopping = True
         alive = [c for c in self.children if c.proc and c.proc.poll() is None]
+        for wave in ([c for c in alive if c.role not in ("recorder", "router")],
+                     [c for c in alive if c.role in ("recorder", "router")]):
+            self._terminate(wave)  # the recorder last: it hears the others' last words
+
+    def _terminate(self, alive: list[Child]) -> None:
         for c in reversed(alive):
             c.proc.send_signal(signal.SIGTERM)  # type: ignore[union-attr]
         deadline = time.monotonic() + GRACE_S
@@ -247,10 +253,11 @@ class Progress:
 
 def watch_mission(sup: Supervisor, children: list[Child], echo: bool = True) -> int:
     """Wait until every mission child (world, coordinator, agents) has exited; ``echo`` repeats
-    the coordinator's progress lines. A world, coordinator, router or recorder that fails stops
-    the watch, named; an agent that dies is named and the mission goes on without it (the
-    coordinator hands its cells to the others; the outcome decides the exit status), and so
-    does a dashboard that stops."""
+    the coordinator's progress lines. A coordinator that dies is restarted from its journal
+    (while the world runs); a world, coordinator or router that fails stops the watch, named;
+    an agent that dies is named and the mission goes on without it (the coordinator hands its
+    cells to the others; the outcome decides the exit status), and so does a recorder (its
+    recording stays readable up to its death) or a dashboard that stops."""
     progress = Progress(next((c.log for c in children if c.role == "coordinator"), None)
                         if echo else None)
     watched = [c for c in children if c.role != "dashboard"]
@@ -276,12 +283,14 @@ def watch_mission(sup: Supervisor, children: list[Child], echo: bool = True) -> 
             watched.remove(c)
             if code == EXIT_OK:
                 continue
-            if c.role == "agent":
+            if c.role in ("agent", "recorder"):
                 print(f"launcher: {c.name} died: {describe_exit(code)}; the mission goes on "
                       f"without it (see {c.log})", file=sys.stderr, flush=True)
                 continue
-            if c.role == "coordinator" and code not in (EXIT_USAGE, EXIT_TIMEOUT) \
-                    and restarts < MAX_RESTARTS and "--run-dir" in c.argv:
+            world_on = any(w.role == "world" for w in watched)
+            if c.role == "coordinator" and world_on and restarts < MAX_RESTARTS \
+                    and code not in (EXIT_USAGE, EXIT_TIMEOUT, EXIT_PEER_LOST) \
+                    and "--run-dir" in c.argv:
                 restarts += 1
                 print(f"launcher: the coordinator died: {describe_exit(code)}; restarting it "
                       f"from its journal ({restarts}/{MAX_RESTARTS})", file=sys.stderr,

@@ -61,3 +61,8 @@ def test_a_new_coordinator_recovers_what_the_crashed_one_knew(make_bus, mission,
     assert (again.assignment, again.progress, again.tour) == (track.assignment, 3, track.tour)
     assert second.dispatcher.phase is first.dispatcher.phase
     assert second.recovered["snapshot"] == 1 and second.recovered["report"] == 1
+    # d1 had no liveliness token here: once the grace is over it counts as lost, its cells
+    # go back to the pool
+    second._recovered_at -= 10.0
+    second.step(0.0)
+    assert second.dispatcher.tracks["d1"].lost

@@ -385,7 +385,7 @@ COORD_FAMILIES = {"obstacles": (["d1", "r1"], "obstacles"),
                   "person": (["d1", "r1", "ghost", "-1"], "person"),
                   "status": (["d1", "r1", "ghost"], "status"),
                   "world_event": ([""], "world_event")}
-SEED_TIME = 40.0  # sim s of the good reports every test starts from (more than STALE_S)
+SEED_TIME = 2.0  # sim s of the good reports every test starts from
 
 
 @pytest.fixture
@@ -449,19 +449,17 @@ COORDINATOR_FORGERIES = {
     # merge(): the sender must be a drone of the mission
     "an obstacle report from a drone of no mission": (
         "obstacles", "ghost", encode(template("obstacles", "ghost", CTX))),
-    # merge(), _on_person(), _on_status(): sim_time must be its frame's, and not far ahead of
-    # the coordinator's clock nor long behind it (also for a drone that never reported)
+    # merge(), _on_person(), _on_status(): sim_time must be its frame's, within the mission's
+    # limit, and not further ahead of the coordinator's clock than the sim can have run since
     "an obstacle report far ahead of the mission": ("obstacles", "d1",
-                                                     _at("obstacles", "d1", 1000.0)),
+                                                     _at("obstacles", "d1", 3000.0)),
     "an obstacle report beyond the mission's time limit": ("obstacles", "d1",
                                                            _at("obstacles", "d1", 5e6)),
     "an obstacle report whose time is not its frame's": ("obstacles", "d1", encode(changed(
         template("obstacles", "d1", CTX, frame=round(SEED_TIME / CTX.frame_dt)),
         sim_time=SEED_TIME + 1.0))),
-    "an obstacle report from the past of a drone that never reported": (
-        "obstacles", "d2", _at("obstacles", "d2", 0.0)),
-    "a person report far ahead of the mission": ("person", "d1", _at("person", "d1", 1000.0)),
-    "a status far ahead of the mission": ("status", "d1", _at("status", "d1", 1000.0)),
+    "a person report far ahead of the mission": ("person", "d1", _at("person", "d1", 3000.0)),
+    "a status far ahead of the mission": ("status", "d1", _at("status", "d1", 3000.0)),
     # _on_world_event(): the frame, the time and the drone id of a world event
     "a world event from the far future": ("world_event", "", encode(
         WorldEvent(WORLD, 2**40, 1.0, "agent_silent", "d1", "forged"))),

@@ -89,3 +89,18 @@ def test_a_writer_killed_mid_stream_loses_nothing_it_committed(tmp_path: Path) -
     ks = [k for _, k in records]
     assert ks[: committed - upto] == list(range(upto + 1, committed + 1))
     assert ks == list(range(upto + 1, upto + 1 + len(ks)))
+
+
+def test_a_journal_opened_after_a_torn_tail_cuts_it_off_and_appends_readably(
+        tmp_path: Path) -> None:
+    j = Journal(tmp_path)
+    for k in range(3):
+        j.append("report", k)
+    j.commit()
+    j.close()
+    with (tmp_path / "log-0.bin").open("ab") as f:
+        f.write(b"\x40\x00\x00\x00torn")  # the record being written at the kill
+    again = Journal(tmp_path)
+    again.append("report", 3)
+    again.commit()
+    assert recover(tmp_path) == (None, [("report", k) for k in range(4)])
