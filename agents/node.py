@@ -184,11 +184,13 @@ class AgentNode:
         if isinstance(fl, GotoFlight):
             replans = fl.navigator.replans if fl.navigator is not None else 0
             status = AgentStatus(self.drone_id, state.frame, state.sim_time, fl.mode.value,
-                                 fl.target, fl.arrived, fl.unreachable, 0, 0, (), replans)
+                                 fl.target, fl.arrived, fl.unreachable, 0, 0, (), replans,
+                                 sum(self.bus.dropped.values()))
         else:
             status = AgentStatus(self.drone_id, state.frame, state.sim_time, fl.mode.value,
                                  fl.target, fl.arrived, fl.detail, fl.assignment, fl.progress,
-                                 fl.skipped, fl.planning_totals()["replans"])
+                                 fl.skipped, fl.planning_totals()["replans"],
+                                 sum(self.bus.dropped.values()))
         self._status.put(status)
 
     def take_task(self, task: Task) -> None:

@@ -119,9 +119,9 @@ class AgentStatus:
     if it cannot (``detail``, empty otherwise). On a task (``assignment`` > 0, 0 before any):
     ``progress`` waypoints of that task are behind it, passed or given up; ``skipped`` lists the
     indices of those given up (``detail`` says why the last one was). ``replans`` counts the
-    agent's replans so far over the whole mission."""
+    agent's replans so far over the whole mission, ``dropped`` the invalid messages it dropped."""
 
-    SCHEMA: ClassVar[int] = 3
+    SCHEMA: ClassVar[int] = 4
     KEY_ID_FIELD: ClassVar[str] = "sender"
 
     sender: str
@@ -135,6 +135,7 @@ class AgentStatus:
     progress: int
     skipped: tuple[int, ...]
     replans: int
+    dropped: int = 0  # invalid messages this agent dropped so far, all keys
 
     def check(self) -> None:
         _check_frame(self.frame)
@@ -142,8 +143,8 @@ class AgentStatus:
         AgentMode(self.mode)
         if self.assignment < 0 or self.progress < 0 or any(k < 0 for k in self.skipped):
             raise ValueError("negative assignment, progress or skipped index")
-        if self.replans < 0:
-            raise ValueError(f"replans {self.replans} < 0")
+        if self.replans < 0 or self.dropped < 0:
+            raise ValueError(f"replans {self.replans} or dropped {self.dropped} < 0")
         if any(k >= self.progress for k in self.skipped):
             raise ValueError("a skipped waypoint lies ahead of the progress")
 
@@ -229,7 +230,7 @@ class MissionStatus:
     ``drones`` the cells it scanned (``drone_cells``); persons found and served so far;
     ``detail`` gives the reason of a final phase."""
 
-    SCHEMA: ClassVar[int] = 2
+    SCHEMA: ClassVar[int] = 3
     KEY_ID_FIELD: ClassVar[str] = ""
 
     sender: str
@@ -244,6 +245,7 @@ class MissionStatus:
     drone_cells: tuple[int, ...]
     persons_found: int
     persons_served: int
+    dropped: int = 0  # invalid messages the coordinator dropped so far, all keys
 
     def check(self) -> None:
         _check_sender(self.sender, COORDINATOR)
@@ -265,6 +267,8 @@ class MissionStatus:
             raise ValueError("drone_cells negative or more than the cells scanned")
         if not 0 <= self.persons_served <= self.persons_found:
             raise ValueError("persons served exceed persons found, or negative")
+        if self.dropped < 0:
+            raise ValueError(f"dropped {self.dropped} < 0")
 
     @property
     def cell_array(self) -> np.ndarray:

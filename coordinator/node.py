@@ -354,7 +354,8 @@ class CoordinatorNode:
         return MissionStatus("coordinator", self.sim_time, d.phase.value, c.total,
                              c.count(CellStatus.SCANNED), c.count(CellStatus.UNREACHABLE),
                              d.detail, c.status.tobytes(), tuple(d.scouts),
-                             tuple(by.get(s, 0) for s in d.scouts), len(d.persons), served)
+                             tuple(by.get(s, 0) for s in d.scouts), len(d.persons), served,
+                             sum(self.bus.dropped.values()))
 
     def run(self, stop: threading.Event) -> bool:
         """Until the world stops (or ``stop``); with dispatch, the mission's end stops the world:

@@ -17,6 +17,7 @@ import argparse
 import contextlib
 import ctypes
 import json
+import os
 import signal
 import socket
 import subprocess
@@ -407,6 +408,10 @@ def main(argv: list[str] | None = None) -> int:
             check_target(cfg, args.goto, cfg.drones, TARGET_SPACING_M)
     except ConfigError as exc:
         print(f"run_swarm: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    if args.gui and sys.platform.startswith("linux") and not (os.environ.get("DISPLAY")
+                                                              or os.environ.get("WAYLAND_DISPLAY")):
+        print("run_swarm: error: --gui: no display here (DISPLAY is not set)", file=sys.stderr)
         return EXIT_USAGE
     stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
     run_dir = args.run_dir or ROOT / "runs" / f"{stamp}-{cfg.name}"

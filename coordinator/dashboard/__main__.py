@@ -117,7 +117,7 @@ class PlainScreen:
         print(status_line(state, now_wall_s), file=self.out, flush=True)
 
 
-def run(cfg: MissionConfig, bus_cfg: BusConfig, stop: threading.Event, rate_hz: float = 4.0,
+def run(cfg: MissionConfig, bus_cfg: BusConfig, stop: threading.Event, rate_hz: float = 2.0,
         plain: bool = False, plain_every_s: float = 5.0, linger_s: float = 2.0,
         out: TextIO | None = None) -> int:
     """Show mission ``cfg`` until ``linger_s`` wall s after its end (``EXIT_OK``) or until
@@ -168,8 +168,8 @@ def main(argv: list[str] | None = None) -> int:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     add_mission_arguments(parser)
     g = parser.add_argument_group("dashboard")
-    g.add_argument("--rate", type=positive, default=4.0, metavar="HZ",
-                   help="redraws per wall second (default 4)")
+    g.add_argument("--rate", type=positive, default=2.0, metavar="HZ",
+                   help="redraws per wall second (default 2)")
     g.add_argument("--plain", action="store_true",
                    help="print status lines even on a terminal")
     g.add_argument("--plain-every", type=positive, default=5.0, metavar="S",

@@ -292,6 +292,13 @@ class DashboardState:
         return sum(1 for t in self.drones.values()
                    if t.status is not None and t.status.mode in AIRBORNE)
 
+    def dropped_by(self) -> dict[str, int]:
+        """Invalid messages dropped so far, as the coordinator's and each agent's statuses say
+        (each counts its own, per key, in the report's ``bus.dropped``)."""
+        out = {"coordinator": self.status.dropped if self.status is not None else 0}
+        out.update({d: t.status.dropped for d, t in self.drones.items() if t.status is not None})
+        return out
+
     def persons_found_served(self) -> tuple[int, int]:
         if self.status is not None:
             return self.status.persons_found, self.status.persons_served

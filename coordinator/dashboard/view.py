@@ -92,7 +92,8 @@ def _num(value: float | None, digits: int = 1) -> str:
 
 
 def status_line(state: DashboardState, now_wall_s: float) -> str:
-    """One plain line: phase, sim time, coverage, drones flying, persons, real-time factor."""
+    """One plain line: phase, sim time, coverage, drones flying, persons, real-time factor,
+    invalid messages the coordinator and the agents dropped."""
     cov = state.coverage()
     rtf = state.rtf(now_wall_s)
     found, served = state.persons_found_served()
@@ -100,7 +101,8 @@ def status_line(state: DashboardState, now_wall_s: float) -> str:
             f" | coverage {'-' if cov is None else f'{100 * cov:.1f} %'}"
             f" | {eta_text(state, now_wall_s)}"
             f" | flying {state.airborne()}/{len(state.drones)}"
-            f" | persons {found} found {served} served | rtf {_num(rtf, 2)}")
+            f" | persons {found} found {served} served | rtf {_num(rtf, 2)}"
+            f" | dropped {sum(state.dropped_by().values())}")
 
 
 def render(state: DashboardState, now_wall_s: float, width: int, height: int
@@ -364,7 +366,10 @@ def event_log(state: DashboardState, width: int, height: int) -> Panel:
     ignored = sum(state.ignored.values())
     notes = [f"ignored {ignored}"] if ignored else []
     if state.bus_rejects:
-        notes.append(f"rejected {state.bus_rejects}")
+        notes.append(f"rejected here {state.bus_rejects}")
+    dropped = state.dropped_by()
+    if any(dropped.values()):
+        notes.append("dropped " + " ".join(f"{who} {n}" for who, n in dropped.items() if n))
     if state.map_gaps:
         notes.append(f"map gaps {state.map_gaps}")
     return Panel(text, title="events", title_align="left",

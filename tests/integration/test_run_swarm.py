@@ -103,10 +103,14 @@ def test_a_signal_stops_every_process_it_started(repo_root, tmp_path, mission, s
     (["--mission", "a/b"], "name: 'a/b' must be 1-64 letters"),
     (["--scenario", "/no/such.toml"], "config file /no/such.toml: No such file"),
     (["--run-dir", "/proc/no/such"], "--run-dir /proc/no/such: No such file"),
+    (["--gui"], "--gui: no display here"),
 ])
-def test_bad_options_exit_2_naming_the_field(tmp_path, capsys, args, message) -> None:
+def test_bad_options_exit_2_naming_the_field(tmp_path, capsys, monkeypatch, args,
+                                             message) -> None:
     """The launcher's own validation, called in-process (the next test goes through the
     shell script)."""
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     run_dir = [] if "--run-dir" in args else ["--run-dir", str(tmp_path)]
     try:
         code = launcher_main([*args, "--no-dashboard", *run_dir])

@@ -3,6 +3,7 @@ the state. Views are checked as the text a recording console exports, never as e
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import math
 
@@ -323,4 +324,14 @@ def test_status_line_gives_phase_time_coverage_flying_persons_and_rtf(cfg) -> No
     state.on_message(KEY, mission_status(10.0, 20, persons=(1, 0)), 4.0)
     line = status_line(state, 5.0)
     assert line.startswith("scanning | sim 10.0 s | coverage 20.0 % | ETA -")
-    assert line.endswith("| flying 3/4 | persons 1 found 0 served | rtf -")
+    assert line.endswith("| flying 3/4 | persons 1 found 0 served | rtf - | dropped 0")
+
+
+def test_the_drops_each_process_counted_show_in_the_event_log_and_the_plain_line(
+        cfg: MissionConfig) -> None:
+    state = DashboardState(cfg)
+    state.on_message(KEY, dataclasses.replace(mission_status(1.0, 3), dropped=7), 0.5)
+    state.on_message(KEY, dataclasses.replace(agent_status("d2", 1.0, "flying"), dropped=3), 0.5)
+    assert state.dropped_by()["coordinator"] == 7 and state.dropped_by()["d2"] == 3
+    assert "dropped 10" in status_line(state, 1.0)
+    assert "dropped coordinator 7 d2 3" in text_of(render(state, 1.0, 140, 60))
