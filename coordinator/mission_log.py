@@ -8,7 +8,6 @@ Only valid messages count: each payload is decoded with the codec, like a live r
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -98,15 +97,13 @@ def replay_coverage(log: MissionLog, forest: Forest | None = None,
     for i, d in enumerate(ids):
         for s in log.states.get(d, []):
             frames.setdefault(s.frame, []).append((i, s))
-    next_record, t = 0.0, 0.0
+    t = 0.0
     for frame in sorted(frames):
         for i, s in frames[frame]:
             if (frame + i) % every == 0:
                 coverage.update(i, s.position)
             t = s.sim_time
-        if t >= next_record - 1e-9:
-            coverage.record(t)
-            next_record = (math.floor(t / history_s + 1e-9) + 1) * history_s
+        coverage.record_due(t, history_s)
     coverage.record(t)
     return coverage
 

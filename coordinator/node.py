@@ -50,6 +50,8 @@ RANGE_MARGIN_M = 0.5  # a beam end may lie this far beyond the lidar's range
 STATUS_EVERY_S = 0.5  # sim s between mission status messages
 REACH_EVERY_S = 1.0  # sim s between judgements of which cells are reachable
 PROGRESS_EVERY_S = 5.0  # sim s between progress lines in the log
+JOURNALED = ("grid", "published", "seq", "sim_time", "reports", "_last_report", "update_bytes",
+             "dispatcher", "_next_reach", "_ticked_at")  # the state a snapshot holds
 FINAL_GRACE_S = 5.0  # wall s the final status is repeated while waiting for the world to stop
 SNAPSHOT_EVERY_S = 5.0  # wall s between snapshots of the journal
 WORLD_GRACE_S = 1.0  # wall s the world's token may be gone before its stop event arrives
@@ -399,23 +401,15 @@ class CoordinatorNode:
 
     def _state(self) -> dict:
         """Everything the journal keeps (the dispatcher holds the coverage grid)."""
-        return {"grid": self.grid, "published": self.published, "seq": self.seq,
-                "sim_time": self.sim_time, "reports": self.reports,
-                "last_report": self._last_report, "update_bytes": self.update_bytes,
-                "dispatcher": self.dispatcher, "next_reach": self._next_reach,
-                "ticked_at": self._ticked_at}
+        return {name: getattr(self, name) for name in JOURNALED}
 
     def _recover(self, folder: Path) -> dict[str, int]:
         """Take up the state the journal in ``folder`` kept: the newest snapshot, then every
         whole record logged after it, in order."""
         state, records = recover(folder)
-        if state is not None:
-            self.grid, self.published, self.seq = state["grid"], state["published"], state["seq"]
-            self.sim_time, self.reports = state["sim_time"], state["reports"]
-            self._last_report, self.update_bytes = state["last_report"], state["update_bytes"]
-            self.dispatcher, self._next_reach = state["dispatcher"], state["next_reach"]
-            ticked_at = state["ticked_at"]
-        ticked_at = time.time() if state is None else ticked_at
+        for name, value in (state or {}).items():
+            setattr(self, name, value)
+        ticked_at = self._ticked_at  # the snapshot's: replaying the log below moves it
         counts: Counter[str] = Counter()
         for kind, data in records:
             counts[kind] += 1

@@ -212,6 +212,13 @@ class GroundCoverage:
         else:
             self._history.append(entry)
 
+    def record_due(self, t: float, every_s: float) -> None:
+        """``record(t)`` at the first call of each ``every_s`` sim-second period [s] (the
+        world calls it every frame; a replay of the frames the same way)."""
+        if not self._history or t >= (math.floor(self._history[-1][0] / every_s + 1e-9) + 1) \
+                * every_s - 1e-9:
+            self.record(t)
+
     def history(self) -> dict[str, np.ndarray]:
         """The recorded history as arrays of equal length: ``t`` sim time [s], ``all`` the area
         [m^2] seen by any drone, and per drone id the area [m^2] that drone saw."""

@@ -65,7 +65,6 @@ class Perception:
         self._touching: list[set[int]] = [set() for _ in drone_ids]
         self.coverage = GroundCoverage(forest, sensors, RESOLUTION_M, drone_ids)
         self._last: list[tuple[float, float, float, float] | None] = [None] * len(drone_ids)
-        self._next_history = 0.0  # sim time [s] of the next coverage history record
         self._t = 0.0  # sim time [s] of the last observed frame
         # a sample every round(frame_hz / TRAJECTORY_HZ) frames, robust to rounding of t
         self._sample_gap = max(1, round(frame_hz / TRAJECTORY_HZ)) / frame_hz - 0.5 / frame_hz
@@ -116,10 +115,7 @@ class Perception:
                 if len(self.person_points):
                     out += self._sightings(i, frame, t, s)
         self._t = t
-        if t >= self._next_history - 1e-9:
-            self.coverage.record(t)
-            self._next_history = (math.floor(t / COVERAGE_HISTORY_S + 1e-9) + 1) \
-                * COVERAGE_HISTORY_S
+        self.coverage.record_due(t, COVERAGE_HISTORY_S)
         return out
 
     def _track(self, i: int, t: float, s: BodyState) -> None:

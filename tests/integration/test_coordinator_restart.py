@@ -20,6 +20,7 @@ from tests.integration.test_run_swarm import (
     SMALL,
     cells_scanned,
     launch,
+    process_pid,
     wait_for,
 )
 
@@ -35,10 +36,9 @@ def test_a_killed_coordinator_comes_back_from_its_journal_and_the_mission_comple
     wait_for(lambda: cells_scanned(coordinator_log) >= 12
              and "event person_found" in coordinator_log.read_text(),
              180, "cells scanned and the person found")
-    victim = next(p for p in json.loads((tmp_path / "processes.json").read_text())
-                  if p["role"] == "coordinator")
+    victim = process_pid(tmp_path, "coordinator")
     killed_ns = time.time_ns()
-    os.kill(victim["pid"], signal.SIGKILL)
+    os.kill(victim, signal.SIGKILL)
     _, err = proc.communicate(timeout=300)
     assert proc.returncode == 0, err[-3000:]
     assert "the coordinator died" in err and "restarting it from its journal" in err

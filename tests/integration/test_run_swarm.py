@@ -39,6 +39,13 @@ def cells_scanned(coordinator_log: Path) -> int:
     return int(lines[-1].split(" s sim, ")[1].split("/")[0]) if lines else 0
 
 
+def process_pid(run_dir: Path, node_id: str) -> int:
+    """The pid the launcher's ``processes.json`` gives for ``node_id`` (an agent's drone id,
+    or a role such as ``coordinator``)."""
+    return next(p["pid"] for p in json.loads((run_dir / "processes.json").read_text())
+                if p["id"] == node_id)
+
+
 def wait_for(condition, timeout: float, what: str) -> None:
     deadline = time.monotonic() + timeout
     while not condition():
@@ -204,9 +211,8 @@ def test_a_scout_killed_mid_mission_is_replaced_and_the_scan_still_completes(
                   "--run-dir", str(tmp_path))
     coordinator_log = tmp_path / "coordinator.log"
     wait_for(lambda: cells_scanned(coordinator_log) >= 6, 120, "a few cells scanned")
-    victim = next(p for p in json.loads((tmp_path / "processes.json").read_text())
-                  if p["id"] == "d2")
-    os.kill(victim["pid"], signal.SIGKILL)
+    victim = process_pid(tmp_path, "d2")
+    os.kill(victim, signal.SIGKILL)
     _, err = proc.communicate(timeout=300)
     assert proc.returncode == 0, err[-3000:]
     assert "agent-d2 died" in err and "killed" in err
@@ -229,15 +235,14 @@ def test_a_stalled_scout_is_worked_around_and_taken_back_when_it_resumes(
 
     wait_for(lambda: logged("2/49 cells scanned") or logged("3/49 cells scanned")
              or logged("4/49 cells scanned"), 120, "the scan to get going")
-    victim = next(p for p in json.loads((tmp_path / "processes.json").read_text())
-                  if p["id"] == "d2")
-    os.kill(victim["pid"], signal.SIGSTOP)  # its Zenoh threads stop too, its token stays
+    victim = process_pid(tmp_path, "d2")
+    os.kill(victim, signal.SIGSTOP)  # its Zenoh threads stop too, its token stays
     try:
         wait_for(lambda: logged("agent d2 stalled") and logged("re-split"), 60,
                  "the stall to be noticed")
         time.sleep(2.0)
     finally:
-        os.kill(victim["pid"], signal.SIGCONT)
+        os.kill(victim, signal.SIGCONT)
     _, err = proc.communicate(timeout=300)
     assert proc.returncode == 0, err[-3000:]
     assert logged("d2 is back")
@@ -253,9 +258,8 @@ def test_with_the_rescue_drone_killed_on_its_way_a_scout_delivers_the_relief(
     wait_for(lambda: coordinator_log.exists()
              and "event rescue_dispatched r1" in coordinator_log.read_text(), 180,
              "the rescue drone to be sent")
-    victim = next(p for p in json.loads((tmp_path / "processes.json").read_text())
-                  if p["id"] == "r1")
-    os.kill(victim["pid"], signal.SIGKILL)
+    victim = process_pid(tmp_path, "r1")
+    os.kill(victim, signal.SIGKILL)
     _, err = proc.communicate(timeout=300)
     assert proc.returncode == 0, err[-3000:]
     assert "takes the rescue over from r1" in coordinator_log.read_text()

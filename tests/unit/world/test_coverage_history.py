@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from common.config import SensorConfig
+from tests.unit.world.test_ground_coverage import two_drones_observed
 from world.coverage import GroundCoverage
 from world.forest import Forest
 
@@ -72,22 +73,9 @@ def test_save_history_writes_the_columns(tmp_path) -> None:
 
 
 def test_perception_records_once_per_sim_second_and_at_the_end(tmp_path) -> None:
-    from common.config import load_config
-    from world.perception import Perception
-    from world.physics import BodyState, Physics
-
-    cfg = load_config(None, {"drones": 2, "forest.persons": 0})
-    forest = Forest(30.0, 30.0, np.zeros((0, 3)), np.zeros((0, 2)), 8.0)
-    dt = 1.0 / cfg.sim.frame_hz
-    frames = 3 * round(cfg.sim.frame_hz) + 5  # a little over 3 s
-    with Physics(cfg.drone, cfg.sim.physics_hz, [(5.0, 5.0, 0.1), (20.0, 20.0, 0.1)]) as phys:
-        perception = Perception(cfg, phys, forest, list(cfg.drone_ids), np.random.default_rng(0))
-        for frame in range(frames):
-            t = frame * dt
-            states = [BodyState((5.0 + t, 5.0, 2.0), (0, 0, 0, 1), (1, 0, 0), (0, 0, 0)),
-                      BodyState((20.0, 20.0, 2.0), (0, 0, 0, 1), (0, 0, 0), (0, 0, 0))]
-            perception.observe(frame, t, states)
-        perception.save_arrays(tmp_path)
+    frames = 3 * 48 + 5  # a little over 3 s at 48 Hz
+    perception, dt = two_drones_observed(frames)
+    perception.save_arrays(tmp_path)
     with np.load(tmp_path / "coverage_history.npz") as data:
         h = {k: data[k] for k in data.files}
     assert sorted(h) == ["all", "d1", "d2", "t"]

@@ -201,7 +201,10 @@ def test_save_round_trips(tmp_path) -> None:
         assert data["seen_by"].shape == (cov.ny, cov.nx) == (120, 120)
 
 
-def test_perception_records_coverage_distance_and_trajectories(tmp_path) -> None:
+def two_drones_observed(frames: int):
+    """A world's perception of two drones over ``frames`` control frames (no trees, no
+    persons): d1 flies along x at 1 m/s from (5, 5, 2), d2 hovers at (20, 20, 2). Returns the
+    perception and the frame period [s]."""
     from common.config import load_config
     from world.perception import Perception
     from world.physics import BodyState, Physics
@@ -209,7 +212,6 @@ def test_perception_records_coverage_distance_and_trajectories(tmp_path) -> None
     cfg = load_config(None, {"drones": 2, "forest.persons": 0})
     forest = Forest(30.0, 30.0, np.zeros((0, 3)), np.zeros((0, 2)), 8.0)
     dt = 1.0 / cfg.sim.frame_hz
-    frames = 96  # 2 s at 48 Hz
     with Physics(cfg.drone, cfg.sim.physics_hz, [(5.0, 5.0, 0.1), (20.0, 20.0, 0.1)]) as phys:
         perception = Perception(cfg, phys, forest, list(cfg.drone_ids), np.random.default_rng(0))
         for frame in range(frames):
@@ -217,6 +219,12 @@ def test_perception_records_coverage_distance_and_trajectories(tmp_path) -> None
             states = [BodyState((5.0 + t, 5.0, 2.0), (0, 0, 0, 1), (1, 0, 0), (0, 0, 0)),
                       BodyState((20.0, 20.0, 2.0), (0, 0, 0, 1), (0, 0, 0), (0, 0, 0))]
             perception.observe(frame, t, states)
+    return perception, dt
+
+
+def test_perception_records_coverage_distance_and_trajectories(tmp_path) -> None:
+    frames = 96  # 2 s at 48 Hz
+    perception, dt = two_drones_observed(frames)
     runs = sum((f + i) % perception.detect_every == 0 for f in range(frames) for i in range(2))
     assert perception.coverage.updates == runs  # no persons, yet the detector ran
     res = perception.results()
