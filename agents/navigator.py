@@ -13,7 +13,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from collections.abc import Generator, Sequence
+from collections.abc import Callable, Generator, Sequence
 from dataclasses import dataclass, field, replace
 from enum import StrEnum
 
@@ -22,6 +22,7 @@ import numpy as np
 from agents.control import Setpoint
 from agents.follow import Follower, densify_marked, follow_step
 from agents.occupancy import BlockedGrid, nearest_free
+from agents.passing import straighten_through
 from agents.planning import Plan, Point, Tree, path_length, plan_in_slices
 from agents.shortest import shortest_path
 from common.config import PlanningConfig
@@ -33,6 +34,7 @@ PLAN_AHEAD_M = 12.0  # a planning job stops adding legs once the path is this lo
 STRAIGHT_TRIES = 12  # points per ring tried around a goal for a straight leg to it
 EXTEND_BELOW_M = 6.0  # path left [m] below which the next legs are planned on the move
 REST_MPS = 0.05  # a paused drone slower than this on its cut path is at rest
+STRAIGHTEN_RADIUS_FACTOR = 1.5  # a straightened path passes a goal this many pass radii near
 
 
 class NavState(StrEnum):
@@ -101,6 +103,7 @@ class Navigator:
     _hold: np.ndarray | None = None
     _stop_after: int | None = None  # paused: come to rest once this many goals are behind
     _cut: bool = False  # the path was cut short to come to rest on it
+    _clock: Callable[[], float] = time.monotonic  # replaced by every ``step``'s clock
 
     @property
     def goal(self) -> Point:
@@ -180,16 +183,21 @@ class Navigator:
             self._planned = removed[0].goal
         self._job, self._replan, self._cut = None, False, True
 
-    def step(self, xy: np.ndarray, dt: float, clock) -> Setpoint:
+    def _now(self) -> float:
+        """The clock of the newest ``step`` (a planning job lives over many frames)."""
+        return self._clock()
+
+    def step(self, xy: np.ndarray, dt: float, clock: Callable[[], float]) -> Setpoint:
         """This frame's setpoint; plans one slice when a path is due (holding still while there
         is none yet)."""
+        self._clock = clock
         if self._hold is None:
             self._hold = np.array([xy[0], xy[1], self.altitude])
         if self.pausing and self._follower is not None and not self._cut:
             self._cut_path(xy)
         if self._grid is not None and self.state in (NavState.PLANNING, NavState.FOLLOWING) \
                 and not self.pausing:
-            self._advance_job(xy, clock)
+            self._advance_job(xy)
         if self.state is NavState.FOLLOWING and self._follower is not None:
             sp, self._follower = follow_step(self._follower, xy, self.altitude, self.speed,
                                              self.accel, self.params.lookahead_m, dt)
@@ -215,17 +223,17 @@ class Navigator:
         if self.passed == len(self.goals) and math.dist(xy, f.goal) <= reach:
             self.state = NavState.ARRIVED
 
-    def _advance_job(self, xy: np.ndarray, clock) -> None:
+    def _advance_job(self, xy: np.ndarray) -> None:
         """Start the planning job that is due, if any, and run one slice of it."""
         if self._job is None:
             f = self._follower
             if self.state is NavState.PLANNING:
-                self._start_job(xy, clock)
+                self._start_job(xy)
             elif f is not None and (self._replan or (self._planned < len(self.goals)
                                                      and f.remaining(xy) < EXTEND_BELOW_M)):
                 join = self._join_row(f, xy) if self._replan else len(f.path) - 1
                 self._replan = False
-                self._start_job(xy, clock, join if join > f.near else None)
+                self._start_job(xy, join if join > f.near else None)
         if self._job is None:
             return
         try:
@@ -247,7 +255,7 @@ class Navigator:
         k = int(np.searchsorted(along, self.join_distance(f)))
         return min(f.near + k + 1, len(f.path) - 1)
 
-    def _start_job(self, xy, clock, join: int | None = None) -> None:
+    def _start_job(self, xy, join: int | None = None) -> None:
         """Plan anew from the drone (``join`` None: it holds meanwhile), or on the move from
         vertex ``join`` of the current path, keeping the path up to there."""
         grid = self._plan_grid
@@ -260,7 +268,7 @@ class Navigator:
             assert f is not None
             start = (float(f.path[join][0]), float(f.path[join][1]))
             if grid.blocked(*start):  # the map grew around the join: plan anew from the drone
-                self._start_job(xy, clock)
+                self._start_job(xy)
                 return
             later = [m.goal for m in self._marks if m.row > join]
             first = later[0] if later else self._planned
@@ -270,7 +278,7 @@ class Navigator:
                                  f"{START_ESCAPE_M} m")
             return
         self._job_start, self._job_join = start, join
-        self._job = self._plan_legs(grid, start, first, clock)
+        self._job = self._plan_legs(grid, start, first, self._now)
 
     def _give_up(self, first: int, why: str) -> None:
         """No path can start: give up every goal from ``first`` on."""
@@ -339,7 +347,22 @@ class Navigator:
                 marks.append(Mark(k, len(path) - 1))
                 cur = leg[-1]
             k += 1
+        if self.pass_radius > 0:
+            path, marks = self._straighten(grid, path, marks)
         return _Legs(path, marks, k)
+
+    def _straighten(self, grid: BlockedGrid, path: list[Point],
+                    marks: list[Mark]) -> tuple[list[Point], list[Mark]]:
+        """``path`` without the bends at goals that a straight line passes near enough: within
+        ``pass_radius`` of the goal itself (a goal moved off blocked ground, or given up, keeps
+        its vertex)."""
+        r = STRAIGHTEN_RADIUS_FACTOR * self.pass_radius
+        near = {}
+        for m in marks:
+            goal, row = self.goals[m.goal], path[m.row]
+            near[m.row] = (goal, r) if not m.reason and math.dist(goal, row) <= r else (row, 0.0)
+        straight, rows = straighten_through(grid, path, near)
+        return straight, [replace(m, row=rows[m.row]) for m in marks]
 
     def _straight_goal(self, grid: BlockedGrid, cur: Point, goal: Point) -> Point | None:
         """A point within ``pass_radius`` of ``goal`` that ``cur`` sees in a straight line

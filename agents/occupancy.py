@@ -46,7 +46,8 @@ class BlockedGrid:
         return x0 <= x < x1 and y0 <= y < y1
 
     def blocked(self, x: float, y: float) -> bool:
-        if not self._inside(x, y):
+        x0, y0, x1, y1 = self.bounds
+        if not (x0 <= x < x1 and y0 <= y < y1):
             return True
         return self.flags[math.floor(y / self.res) * self.nx + math.floor(x / self.res)] == 1
 
@@ -57,11 +58,14 @@ class BlockedGrid:
         the clearance (sphere tracing: every cell within ``clearance - sqrt(2)`` cells of a
         point is free); near obstacles it walks the segment cell by cell (Amanatides & Woo).
         Works in cell units; coordinates inside the bounds are >= 0, so int() is floor."""
-        if not (self._inside(ax, ay) and self._inside(bx, by)):
+        x0, y0, x1, y1 = self.bounds
+        if not (x0 <= ax < x1 and y0 <= ay < y1 and x0 <= bx < x1 and y0 <= by < y1):
             return False  # the box is convex: a segment between inside points stays inside
         inv = 1.0 / self.res
         ax, ay, bx, by = ax * inv, ay * inv, bx * inv, by * inv
         nx, clear = self.nx, self.steps
+        if clear[int((ay + by) * 0.5) * nx + int((ax + bx) * 0.5)] == 0:
+            return False  # the midpoint's cell: many blocked segments end here, cheaply
         length = math.hypot(bx - ax, by - ay)
         if length == 0.0:
             return clear[int(ay) * nx + int(ax)] > 0

@@ -84,7 +84,7 @@ class ControlConfig:
     att_damping: float = _num(0.8, 0.1, 5.0)
     yaw_natural_hz: float = _num(1.0, 0.05, 50.0)
     max_speed_mps: float = _num(3.0, 0.1, 50.0)  # horizontal
-    max_climb_mps: float = _num(1.0, 0.05, 20.0)
+    max_climb_mps: float = _num(2.0, 0.05, 20.0)
     max_descent_mps: float = _num(0.6, 0.05, 20.0)
     max_accel_mps2: float = _num(8.0, 0.1, 50.0)  # horizontal, also bounded by max tilt
     max_tilt_deg: float = _num(40.0, 1.0, 80.0)
@@ -170,7 +170,7 @@ class PlanningConfig:
     goal_bias: float = _num(0.05, 0.0, 1.0)
     goal_check_every: int = _num(10, 1, 1_000_000)  # iterations between goal connections
     max_iterations: int = _num(20_000, 1, 10_000_000)
-    improve_s: float = _num(0.0, 0.0, 600.0)  # keep improving this long after a solution
+    improve_s: float = _num(0.03, 0.0, 600.0)  # keep improving this long after a solution
     time_budget_s: float = _num(2.0, 0.001, 600.0)  # wall-clock cap of one planning call
     slice_padding_m: float = _num(3.0, 0.0, 1000.0)  # local map: start-goal box + this
     shortcut: bool = True  # straighten the path by line of sight afterwards

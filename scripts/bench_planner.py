@@ -63,6 +63,8 @@ def run_ours(grid: BlockedGrid, problem: dict, seed: int, budget: float | None):
     params = load_config().planning
     if budget is not None:
         params = dataclasses.replace(params, improve_s=budget, time_budget_s=budget)
+    else:  # stop at the first solution, whatever the configured improvement time
+        params = dataclasses.replace(params, improve_s=0.0)
     t0 = time.perf_counter()
     result = plan(grid, tuple(problem["start_m"]), tuple(problem["goal_m"]),
                   np.random.default_rng(seed), params, time.perf_counter)

@@ -136,3 +136,20 @@ def test_a_paused_tour_passes_the_goal_ahead_comes_to_rest_on_its_path_and_goes_
             break
     assert nav.state is NavState.ARRIVED and nav.reached == 4 and not nav.skipped
     assert all(grid.segment_free(*a, *b) for a, b in zip(track, track[1:]))
+
+
+def test_a_planning_job_keeps_time_by_the_clock_of_each_new_frame() -> None:
+    """Agents hand every frame a clock frozen at that frame's sim time; a job spanning many
+    frames must read the newest one, or its time budget never runs out."""
+    trunks = np.array([[10.0, 10.0, 0.5], [10.0, 8.5, 0.5], [10.0, 11.5, 0.5]])
+    grid = blocked_from_circles(GEOMETRY, trunks, 0.25)
+    params = dataclasses.replace(CFG.planning, improve_s=0.05, max_iterations=50_000)
+    nav = Navigator([(18.0, 10.0)], 2.0, params, *MOTION, np.random.default_rng(0))
+    nav.update_map(grid)
+    xy = np.array([2.0, 10.0])
+    for frame in range(48 * 5):
+        now = frame / 48
+        nav.step(xy, 1 / 48, lambda now=now: now)
+        if nav.plans:
+            break
+    assert nav.plans and nav.plans[0].iterations < 2_000  # improved ~0.05 s, then stopped

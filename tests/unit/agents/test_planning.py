@@ -2,18 +2,21 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import math
 from pathlib import Path
+from unittest import mock
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from agents import planning
 from agents.occupancy import blocked_from_circles, nearest_free
-from agents.planning import plan
+from agents.planning import Tree, plan
 from common.config import ForestConfig, load_config
 from common.grid import GridGeometry
 from world.forest import generate_forest
@@ -21,6 +24,10 @@ from world.forest import generate_forest
 PARAMS = load_config().planning
 PROBLEMS = Path(__file__).resolve().parents[4] / "shared" / "benchmarks" / "planning" / \
     "forest_problems.json"
+
+
+points = st.lists(st.tuples(st.floats(-5.0, 35.0), st.floats(-5.0, 35.0)), min_size=1,
+                  max_size=120)
 
 
 def clock_of(ticks: list[float]):
@@ -94,3 +101,40 @@ def test_the_shared_forest_problems_are_solved_validly_against_the_exact_circles
         assert math.dist(result.path[-1], p["goal_m"]) < 1e-9
         assert exact_clearance(result.path, trees) >= p["inflation_m"] - 1e-9, p["name"]
         assert result.length >= p["optimal_length_m"] - 1e-6
+
+
+SMALL_INDEX = {"KD_START": 8, "KD_REBUILD": 4, "KD_TAIL": 4, "TAIL_SCAN": 3, "NEAR_SCAN": 5,
+               "NEAR_BUCKETS": 4}  # the index's thresholds at sizes a test can afford
+
+
+@pytest.mark.parametrize("small", [False, True])
+@settings(max_examples=40, deadline=None)
+@given(nodes=points, later=points, queries=points, cell=st.sampled_from([0.5, 3.0, 20.0]),
+       radius=st.floats(0.0, 12.0))
+def test_the_tree_index_agrees_with_brute_force(small: bool, nodes, later, queries, cell: float,
+                                                 radius: float) -> None:
+    """Near sets, single and batched nearest nodes as a scan of all nodes gives them, through
+    every path of the index (buckets, scans, the KD-tree with nodes added since)."""
+    with mock.patch.multiple(planning, **SMALL_INDEX) if small else contextlib.nullcontext():
+        _check_index(nodes, later, queries, cell, radius)
+
+
+def _check_index(nodes, later, queries, cell: float, radius: float) -> None:
+    tree = Tree(cell_m=cell)
+    for i, (x, y) in enumerate(nodes):
+        tree.add(x, y, i - 1, 0.0)
+    qx, qy = [q[0] for q in queries], [q[1] for q in queries]
+    n0, dists, ids = tree.nearest_many(qx, qy)
+    for x, y in later:
+        tree.add(x, y, 0, 0.0)
+    everything = np.array(list(zip(tree.xs, tree.ys)))
+    for k, (x, y) in enumerate(queries):
+        d = np.hypot(everything[:, 0] - x, everything[:, 1] - y)
+        within = {int(m) for m in np.flatnonzero(d <= radius)}
+        found = tree.near_with_distances(x, y, radius)
+        assert {m for m, _ in found} ^ within <= {int(m) for m in np.flatnonzero(
+            np.abs(d - radius) < 1e-9)}  # (rounding at the rim aside)
+        assert all(math.isclose(dm, d[m], abs_tol=1e-9) for m, dm in found)
+        assert math.isclose(d[tree.nearest(x, y)], d.min(), abs_tol=1e-12)
+        m = tree.nearest_after(x, y, n0, ids[k], dists[k])
+        assert math.isclose(d[m], d.min(), abs_tol=1e-12)
