@@ -293,20 +293,24 @@ def _second(pair: tuple[int, float]) -> float:
     return pair[1]
 
 
-def _ellipse_area(start: Point, goal: Point, best: float) -> float:
-    """Area [m^2] of the ellipse of points through which a path shorter than ``best`` could
-    pass."""
+def _semi_axes(start: Point, goal: Point, best: float) -> tuple[float, float]:
+    """Semi-axes [m] of the ellipse of points through which a path shorter than ``best``
+    could pass (foci at start and goal)."""
     c_min = math.dist(start, goal)
-    return math.pi * best / 2 * math.sqrt(max(best * best - c_min * c_min, 0.0)) / 2
+    return best / 2, math.sqrt(max(best * best - c_min * c_min, 0.0)) / 2
+
+
+def _ellipse_area(start: Point, goal: Point, best: float) -> float:
+    """Area [m^2] of that ellipse."""
+    a, b = _semi_axes(start, goal, best)
+    return math.pi * a * b
 
 
 def _informed(u: np.ndarray, v: np.ndarray, start: Point, goal: Point,
               best: float) -> tuple[np.ndarray, np.ndarray]:
     """Uniform samples of the ellipse of points through which a path shorter than ``best``
     could pass (Gammell et al., Informed RRT*), from two arrays of uniform numbers."""
-    c_min = math.dist(start, goal)
-    a = best / 2
-    b = math.sqrt(max(best * best - c_min * c_min, 0.0)) / 2
+    a, b = _semi_axes(start, goal, best)
     r, theta = np.sqrt(u), 2 * math.pi * v
     ex, ey = a * r * np.cos(theta), b * r * np.sin(theta)
     angle = math.atan2(goal[1] - start[1], goal[0] - start[0])
