@@ -129,15 +129,18 @@ class Bus:
     def subscribe(self, key_expr: str, cls: type[T], sink: Callable[[str, T], None]) -> None:
         """Deliver every valid ``cls`` message on ``key_expr`` as ``sink(key, msg)``."""
         id_field = getattr(cls, "KEY_ID_FIELD", "")
+        concrete = not any(c in key_expr for c in "*$")  # then every sample's key is key_expr
+        drone_id = self.keys.drone_id_of(key_expr) if concrete else None
+        put = zenoh.SampleKind.PUT
 
         def on_sample(sample: zenoh.Sample) -> None:
-            key = str(sample.key_expr)
+            key = key_expr if concrete else str(sample.key_expr)
             try:
-                if sample.kind != zenoh.SampleKind.PUT:
+                if sample.kind != put:
                     raise DecodeError("a delete where a message was expected")
                 msg = decode(cls, sample.payload.to_bytes())
                 if id_field:
-                    expected = self.keys.drone_id_of(key)
+                    expected = drone_id if concrete else self.keys.drone_id_of(key)
                     if getattr(msg, id_field) != expected:
                         raise DecodeError(f"{id_field} {getattr(msg, id_field)!r} does not "
                                           f"match the key's drone {expected!r}")

@@ -31,9 +31,14 @@ class DecodeError(ValueError):
     """A payload that is not a valid message of the expected type; ``str()`` gives the reason."""
 
 
+@cache
+def _names(cls: type) -> tuple[str, ...]:
+    return tuple(f.name for f in fields(cls))
+
+
 def encode(msg: Any) -> bytes:
     """Serialise a message dataclass, with its schema version."""
-    body = {f.name: getattr(msg, f.name) for f in fields(msg)}
+    body = {name: getattr(msg, name) for name in _names(type(msg))}
     body["schema"] = type(msg).SCHEMA
     return msgpack.packb(body, use_bin_type=True)
 
@@ -111,6 +116,17 @@ def _converter(hint: Any) -> Converter:
                 raise DecodeError(f"{where}: expected {len(items)} items, got {len(value)}")
             return tuple(c(v, where) for c, v in zip(items, value))
 
+        if set(args) == {float}:  # the hot path (states, commands): finite floats as they came
+            n = len(args)
+
+            def floats(value: Any, where: str) -> tuple:
+                if type(value) is tuple and len(value) == n and set(map(type, value)) == {float}:
+                    total = sum(value)
+                    if total - total == 0.0:  # no nan or inf among them
+                        return value
+                return fixed(value, where)  # converts ints, or says what is wrong
+
+            return floats
         return fixed
     if origin in (typing.Union, types.UnionType) and type(None) in args:
         (inner,) = [_converter(a) for a in args if a is not type(None)]
@@ -131,7 +147,7 @@ def decode(cls: type[T], data: bytes) -> T:
     if len(data) > MAX_PAYLOAD:
         raise DecodeError(f"payload of {len(data)} bytes exceeds {MAX_PAYLOAD}")
     try:
-        body = msgpack.unpackb(data, raw=False, strict_map_key=True)
+        body = msgpack.unpackb(data, raw=False, strict_map_key=True, use_list=False)
     except Exception as exc:  # msgpack raises several unrelated types
         raise DecodeError(f"not msgpack: {exc}") from None
     if not isinstance(body, dict):

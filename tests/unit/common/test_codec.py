@@ -141,3 +141,27 @@ def test_a_non_unit_quaternion_is_rejected() -> None:
     body["orientation"] = [0.0, 0.0, 0.0, 2.0]
     with pytest.raises(DecodeError, match="unit quaternion"):
         decode(DroneState, msgpack.packb(body))
+
+
+@given(st.tuples(*[st.one_of(st.integers(-10**6, 10**6), finite)] * 3),
+       st.sampled_from([math.nan, math.inf, -math.inf, True, "1.0", None]), st.integers(0, 2))
+def test_float_tuples_take_ints_as_floats_and_refuse_anything_else(
+        position: tuple, bad: object, where: int) -> None:
+    msg = DroneState("world", "d1", 0, 0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0),
+                     (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), False)
+    body = msgpack.unpackb(encode(msg))
+    body["position"] = list(position)
+    got = decode(DroneState, msgpack.packb(body))
+    assert got.position == tuple(float(v) for v in position)
+    assert all(type(v) is float for v in got.position)
+    body["position"][where] = bad
+    with pytest.raises(DecodeError, match=r"DroneState\.position"):
+        decode(DroneState, msgpack.packb(body))
+
+
+def test_finite_floats_whose_sum_overflows_still_decode() -> None:
+    msg = RotorCommand("d1", 1, (0.0, 0.0, 0.0, 0.0))
+    body = msgpack.unpackb(encode(msg))
+    body["rpm"] = [1e308, 1e308, 0.0, 0.0]  # out of range for rpm, but finite: check() says so
+    with pytest.raises(DecodeError, match="outside"):
+        decode(RotorCommand, msgpack.packb(body))
