@@ -112,6 +112,7 @@ class AgentNode:
         self.cells = GridGeometry(cfg.forest.width_m, cfg.forest.height_m,
                                   cfg.coverage.cell_m).size  # coverage cells
         self.recent: dict[int, DroneState] = {}  # the last few states by frame
+        self.newest_frame = -1  # of the states received
         self.map = MapReplica(GridGeometry(cfg.forest.width_m, cfg.forest.height_m,
                                            cfg.map.resolution_m))
         self._map_dirty = True  # the inflated map must be (re)built from the replica
@@ -315,7 +316,7 @@ class AgentNode:
         """Why ``state`` cannot be the world's (the codec checked its form), or None."""
         if state.frame <= self.last_frame or state.frame in self.recent:
             return f"frame {state.frame} already seen"
-        newest = max(self.last_frame, max(self.recent, default=-1))
+        newest = max(self.last_frame, self.newest_frame)
         reach = newest + FRAME_SLACK + MAX_RTF * self.cfg.sim.frame_hz * max(
             time.monotonic() - self._state_wall, 0.0)
         if state.frame > reach:
@@ -342,6 +343,7 @@ class AgentNode:
                     self.bus.reject("state", self.bus.keys.drone_state(self.drone_id), problem)
                     continue
                 self.recent[msg.frame] = msg
+                self.newest_frame = max(self.newest_frame, msg.frame)
                 self.clock = max(self.clock, msg.sim_time)
                 self._state_wall = time.monotonic()
                 if newest is None or msg.frame > newest.frame:
@@ -364,8 +366,11 @@ class AgentNode:
                 self._on_coordinator(msg.present)
             elif isinstance(msg, Presence):
                 self.world_gone_at = None if msg.present else time.monotonic()
-        for frame in [f for f in self.recent if f < self.last_frame - RECENT_FRAMES]:
-            del self.recent[frame]
+        while self.recent:  # forget the oldest (states come in frame order)
+            oldest = next(iter(self.recent))
+            if oldest >= self.last_frame - RECENT_FRAMES:
+                break
+            del self.recent[oldest]
         self._sync_map()
         return newest
 

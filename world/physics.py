@@ -87,16 +87,19 @@ class Physics:
 
     def step(self, n: int = 1) -> None:
         """Advance ``n`` physics steps, applying every drone's rotor forces at each step."""
-        c = self.client
-        forces = self.params.kf * self._rpm**2
-        yaw_torques = self.params.km * (self._rpm**2 @ SPIN)
+        c, frame = self.client, p.LINK_FRAME
+        squared = self._rpm**2
+        # the same lift vectors [N; body] and yaw torques [N m; body] at every step
+        lifts = [[[0.0, 0.0, f] for f in row] for row in (self.params.kf * squared).tolist()]
+        yaws = [[0.0, 0.0, tz] for tz in (self.params.km * (squared @ SPIN)).tolist()]
+        pushes = [(body, list(zip(lift, self._rotor_pos)), yaw)
+                  for body, lift, yaw in zip(self.drones, lifts, yaws)]
+        force, torque = p.applyExternalForce, p.applyExternalTorque
         for _ in range(n):
-            for body, f, tz in zip(self.drones, forces, yaw_torques):
-                for i in range(4):
-                    p.applyExternalForce(body, -1, [0.0, 0.0, float(f[i])], self._rotor_pos[i],
-                                         p.LINK_FRAME, physicsClientId=c)
-                p.applyExternalTorque(body, -1, [0.0, 0.0, float(tz)], p.LINK_FRAME,
-                                      physicsClientId=c)
+            for body, rotors, yaw in pushes:
+                for lift, at in rotors:
+                    force(body, -1, lift, at, frame, physicsClientId=c)
+                torque(body, -1, yaw, frame, physicsClientId=c)
             p.stepSimulation(physicsClientId=c)
         self.steps += n
 
