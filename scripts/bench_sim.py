@@ -6,7 +6,7 @@
     feed-forward): tracking error to the moving setpoint (RMS, max) and corner overshoot.
 
     scripts/bench_sim.py [--drones 1,4,10] [--sim-seconds 20] [--layouts peer,router]
-                         [--repeats 3] [--json OUT]
+                         [--repeats 3] [--bare] [--json OUT]
 """
 
 from __future__ import annotations
@@ -54,13 +54,19 @@ def physics_alone(n: int, sim_seconds: float) -> float:
     return frames * FRAME_S / wall
 
 
-def lockstep(n: int, sim_seconds: float, layout: Layout) -> dict[str, float]:
-    """Real-time factor of the world and ``n`` agent processes in lockstep over Zenoh."""
+BARE = ["--set", "forest.trees=0", "--set", "forest.persons=0",
+        "--set", "sensors.lidar_hz=0.1", "--set", "sensors.detector_hz=0.1"]
+
+
+def lockstep(n: int, sim_seconds: float, layout: Layout, bare: bool = False
+             ) -> dict[str, float]:
+    """Real-time factor of the world and ``n`` agent processes in lockstep over Zenoh;
+    ``bare``: the world and the agents alone (no trees, sensors nearly off, no coordinator)."""
     mission = f"bench{n}{layout.value}{int(time.time() * 1000) % 100000}"
     port = free_port()
     settings = ["--mission", mission, "--drones", str(n),
                 "--set", f"sim.max_sim_time_s={sim_seconds}", "--set", "flight.hold_s=1e5",
-                "--set", "flight.time_limit_s=1e5"]
+                "--set", "flight.time_limit_s=1e5", *(BARE if bare else [])]
     cfg = load_config(None, {"name": mission, "drones": n})
     run_dir = Path(tempfile.mkdtemp(prefix="bench-sim-"))
     sup = Supervisor(run_dir)
@@ -69,7 +75,7 @@ def lockstep(n: int, sim_seconds: float, layout: Layout) -> dict[str, float]:
     try:
         children = plan_children(cfg, settings, (5.0, 5.0, 2.0), layout, port)
         for child in children:
-            if child.role != "agent":
+            if child.role not in ("agent", *(("coordinator",) if bare else ())):
                 sup.start(child)
         endpoint = f"tcp/127.0.0.1:{port}"
         bus_cfg = (BusConfig(BusMode.CLIENT, connect=(endpoint,)) if layout is Layout.ROUTER
@@ -158,6 +164,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--layouts", default="peer,router")
     parser.add_argument("--repeats", type=int, default=3,
                         help="runs per measurement; the median is reported (this VM is noisy)")
+    parser.add_argument("--bare", action="store_true",
+                        help="lockstep of the world and the agents alone: no trees, sensors "
+                             "nearly off, no coordinator (the walking skeleton's workload)")
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args(argv)
     counts = [int(v) for v in args.drones.split(",")]
@@ -171,7 +180,7 @@ def main(argv: list[str] | None = None) -> int:
         result["physics_alone_rtf"][n] = alone  # type: ignore[index]
         cells = []
         for lay in layouts:
-            runs = [lockstep(n, args.sim_seconds, lay) for _ in range(args.repeats)]
+            runs = [lockstep(n, args.sim_seconds, lay, args.bare) for _ in range(args.repeats)]
             rtf = statistics.median(r["rtf"] for r in runs)
             silences = sum(r["silences"] for r in runs)
             if silences:
