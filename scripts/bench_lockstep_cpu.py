@@ -1,9 +1,10 @@
 """Where the lockstep's time goes: CPU per control frame by process and thread.
 
-    scripts/bench_lockstep_cpu.py [--drones 4] [--sim-seconds 40] [--json OUT]
+    scripts/bench_lockstep_cpu.py [--drones 4] [--sim-seconds 40] [--whole] [--json OUT]
 
 The world runs in this process (no trees, sensors nearly off, no coordinator: the walking
-skeleton's workload, as ``bench_sim.py --bare``), the agents as their own processes. After the
+skeleton's workload, as ``bench_sim.py --bare``; with ``--whole`` the default forest, sensors
+and a coordinator process, as ``bench_sim.py``), the agents as their own processes. After the
 take-off, every frame's phases are timed in the world (publishing the states, waiting for the
 commands, physics), and the CPU of every thread of the world and of the agents is read from
 ``/proc`` before and after: the interpreter's own thread against Zenoh's (rx, tx, net, acc).
@@ -74,14 +75,15 @@ def timed(fn: Callable, into: list[float]) -> Callable:
     return wrapper
 
 
-def measure(n: int, sim_seconds: float) -> dict:
+def measure(n: int, sim_seconds: float, whole: bool = False) -> dict:
     mission = f"cpu{n}x{os.getpid()}"
     port = free_port()
+    bare = [] if whole else BARE
     settings = ["--mission", mission, "--drones", str(n),
                 "--set", f"sim.max_sim_time_s={sim_seconds + WARM_UP_S}",
-                "--set", "flight.hold_s=1e5", "--set", "flight.time_limit_s=1e5", *BARE]
+                "--set", "flight.hold_s=1e5", "--set", "flight.time_limit_s=1e5", *bare]
     overrides: dict = {"name": mission, "drones": n}
-    for item in BARE[1::2]:
+    for item in bare[1::2]:
         key, value = item.split("=")
         section, name = key.split(".")
         overrides.setdefault(section, {})[name] = int(value) if value.isdigit() else float(value)
@@ -98,15 +100,16 @@ def measure(n: int, sim_seconds: float) -> dict:
                                     mission_rngs(cfg.seed)[1])
             world = WorldNode(cfg, bus, physics, cfg.drone_ids, perception)
             for child in plan_children(cfg, settings, (5.0, 5.0, 2.0), Layout.PEER, port):
-                if child.role == "agent":
+                if child.role == "agent" or (whole and child.role == "coordinator"):
                     sup.start(child)
             stop = threading.Event()
             if not world.wait_for_agents(stop):
                 raise RuntimeError("the agents did not come up")
             while world.sim_time < WARM_UP_S:
                 world.step()
-            agents = [c.proc.pid for c in sup.children if c.proc is not None]
-            before = {pid: thread_cpu(pid) for pid in [os.getpid(), *agents]}
+            agents = [c.proc.pid for c in sup.children if c.role == "agent" and c.proc]
+            others = [c.proc.pid for c in sup.children if c.role != "agent" and c.proc]
+            before = {pid: thread_cpu(pid) for pid in [os.getpid(), *agents, *others]}
             world._publish_states = timed(world._publish_states, phases["publish"])
             world._gather = timed(world._gather, phases["wait"])
             physics.step = timed(physics.step, phases["physics"])
@@ -123,13 +126,18 @@ def measure(n: int, sim_seconds: float) -> dict:
     agent_cpu: Counter[str] = Counter()
     for pid in agents:
         agent_cpu.update(by_role(pid, before[pid], after[pid]))
+    coordinator_cpu: Counter[str] = Counter()
+    for pid in others:
+        coordinator_cpu.update(by_role(pid, before[pid], after[pid]))
     ms = 1e3 / frames
     return {
         "drones": n, "frames": frames, "rtf": frames * world.frame_dt / wall,
         "frame_ms": {k: 1e3 * statistics.median(v) for k, v in phases.items()},
         "world_cpu_ms": {k: v * ms for k, v in sorted(world_cpu.items())},
         "agent_cpu_ms": {k: v * ms / n for k, v in sorted(agent_cpu.items())},
-        "cpu_ms_per_frame": (sum(world_cpu.values()) + sum(agent_cpu.values())) * ms,
+        "coordinator_cpu_ms": {k: v * ms for k, v in sorted(coordinator_cpu.items())},
+        "cpu_ms_per_frame": (sum(world_cpu.values()) + sum(agent_cpu.values())
+                             + sum(coordinator_cpu.values())) * ms,
     }
 
 
@@ -138,11 +146,13 @@ def main(argv: list[str] | None = None) -> int:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--drones", type=int, default=4)
     parser.add_argument("--sim-seconds", type=float, default=40.0)
+    parser.add_argument("--whole", action="store_true",
+                        help="the default forest, sensors and a coordinator process")
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args(argv)
     if args.drones < 1 or args.sim_seconds <= 0:
         parser.error("--drones must be at least 1 and --sim-seconds positive")
-    r = measure(args.drones, args.sim_seconds)
+    r = measure(args.drones, args.sim_seconds, args.whole)
     print(f"{r['drones']} drones, {r['frames']} frames: {r['rtf']:.1f}x real time")
     print("frame phases, median ms: " + ", ".join(f"{k} {v:.3f}"
                                                   for k, v in r["frame_ms"].items()))
@@ -150,6 +160,9 @@ def main(argv: list[str] | None = None) -> int:
                                              r["world_cpu_ms"].items() if v > 0))
     print("each agent's CPU ms/frame: " + ", ".join(f"{k} {v:.3f}" for k, v in
                                                     r["agent_cpu_ms"].items() if v > 0))
+    if r["coordinator_cpu_ms"]:
+        print("coordinator CPU ms/frame: " + ", ".join(
+            f"{k} {v:.3f}" for k, v in r["coordinator_cpu_ms"].items() if v > 0))
     print(f"all processes: {r['cpu_ms_per_frame']:.2f} ms of CPU per frame "
           f"({r['cpu_ms_per_frame'] / 2:.2f} ms of wall time on 2 cores at best)")
     if args.json:

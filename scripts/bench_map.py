@@ -81,9 +81,9 @@ def scan_and_merge_cost(cfg: MissionConfig, n: int = 300) -> tuple[float, float,
         for _ in range(n):
             pos = (rng.uniform(1, 29), rng.uniform(1, 29), 2.0)
             yaw = rng.uniform(-np.pi, np.pi)
+            physics.place(0, pos, (0.0, 0.0, np.sin(yaw / 2), np.cos(yaw / 2)))
+            physics.step()  # the broadphase sees the drone where it scans from, as in flight
             state = physics.state(0)
-            state = type(state)(pos, (0.0, 0.0, np.sin(yaw / 2), np.cos(yaw / 2)),
-                                state.velocity, state.angular_velocity)
             t0 = time.perf_counter()
             scan = perception._scan(0, 0, 0.0, state)
             t1 = time.perf_counter()

@@ -77,7 +77,7 @@ class Perception:
         if hit.any() and self._trees is not None:
             points = starts[hit] + (ends[hit] - starts[hit]) * fractions[hit, None]
             _, nearest = self._trees.query(points[:, :2])
-            self.trunks_hit.update(int(k) for k in np.atleast_1d(nearest))
+            self.trunks_hit.update(np.atleast_1d(nearest).tolist())
         ranges = lidar_ranges(fractions, self.cfg.sensors, self.rng)
         self.records[self.ids[i]].scans += 1
         return LidarScan("world", self.ids[i], frame, t, self.angle_min, self.angle_step,
@@ -133,14 +133,17 @@ class Perception:
         """New collisions after this frame's physics, as (drone id, what it hit); updates each
         drone's clearance."""
         found = []
-        for i, s in enumerate(states):
-            if self._trees is not None and s.position[2] < self.forest.tree_height_m:
-                d, k = self._trees.query(s.position[:2], k=min(4, len(self.forest.trees)))
-                gap = np.atleast_1d(d) - self.forest.trees[np.atleast_1d(k), 2]
+        low = [i for i, s in enumerate(states) if s.position[2] < self.forest.tree_height_m]
+        if self._trees is not None and low:  # one query for every drone among the trunks
+            d, k = self._trees.query([states[i].position[:2] for i in low],
+                                     k=min(4, len(self.forest.trees)))
+            gaps = (d - self.forest.trees[k, 2]).reshape(len(low), -1).min(axis=1)
+            for i, gap in zip(low, gaps.tolist()):
                 rec = self.records[self.ids[i]]
-                if float(gap.min()) < rec.min_clearance_m:
-                    rec.min_clearance_m = float(gap.min())
-                    rec.closest = (round(t, 2), tuple(round(v, 2) for v in s.position))
+                if gap < rec.min_clearance_m:
+                    rec.min_clearance_m = gap
+                    rec.closest = (round(t, 2), tuple(round(v, 2) for v in states[i].position))
+        for i, s in enumerate(states):
             now = self.physics.touching(i)
             for body in now - self._touching[i]:
                 what = self._classify(body, s)

@@ -171,15 +171,29 @@ class Physics:
             # numThreads=0: Bullet's own worker threads
             hits = p.rayTestBatch(starts[lo:lo + step].tolist(), ends[lo:lo + step].tolist(),
                                   numThreads=0, physicsClientId=self.client)
-            for i, hit in enumerate(hits):
-                if hit[0] >= 0:
-                    bodies[lo + i], fractions[lo + i] = hit[0], hit[2]
+            rows = np.array([hit[:3] for hit in hits], float).reshape(-1, 3)  # body, link, f
+            hit = rows[:, 0] >= 0
+            bodies[lo:lo + len(rows)][hit] = rows[hit, 0]
+            fractions[lo:lo + len(rows)][hit] = rows[hit, 2]
         return fractions, bodies
 
     def touching(self, index: int) -> set[int]:
         """Bodies in contact with drone ``index`` now."""
         return {cp[2] for cp in p.getContactPoints(bodyA=self.drones[index],
                                                     physicsClientId=self.client)}
+
+    def place(self, index: int, position: Sequence[float], orientation: Sequence[float]) -> None:
+        """Put drone ``index`` at ``position`` [m; world] with ``orientation`` (quaternion x, y,
+        z, w), at rest (for benchmarks and tests)."""
+        body, c = self.drones[index], self.client
+        p.resetBasePositionAndOrientation(body, list(position), list(orientation),
+                                          physicsClientId=c)
+        p.resetBaseVelocity(body, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], physicsClientId=c)
+
+    def box(self, index: int) -> tuple[np.ndarray, np.ndarray]:
+        """Drone ``index``'s axis-aligned bounding box (lower, upper corner) [m; world]."""
+        lo, hi = p.getAABB(self.drones[index], physicsClientId=self.client)
+        return np.array(lo), np.array(hi)
 
     def state(self, index: int) -> BodyState:
         body, c = self.drones[index], self.client

@@ -13,7 +13,9 @@ import numpy as np
 from common.config import SensorConfig
 from common.frames import heading_to_world, world_to_heading
 
-RAY_START_M = 0.08  # rays start outside the drone's own collision shape
+# rays start outside the drone's own collision shape and its broadphase box: a beam that
+# starts inside the box is tested against the drone's own mesh (a fifth of a scan's cost)
+RAY_START_M = 0.12
 
 
 def lidar_angles(cfg: SensorConfig) -> tuple[float, float]:

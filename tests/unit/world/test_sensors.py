@@ -58,3 +58,24 @@ def test_every_trunk_of_a_large_forest_is_in_the_physics() -> None:
         ends = np.column_stack([t[:, 0], t[:, 1], np.full(len(t), 2.0)])
         fractions, bodies = physics.cast_rays(starts, ends)
     assert np.all(fractions < 1.0) and set(bodies) <= physics.tree_bodies
+
+
+def test_beams_start_outside_the_drones_own_box_at_any_tilt() -> None:
+    """Else every such beam is tested against the drone's own mesh (a fifth of a scan)."""
+    tilt = math.radians(CFG.control.max_tilt_deg)
+    with Physics(CFG.drone, 240, [(0.0, 0.0, 1.0)]) as physics:
+        for yaw in np.linspace(0.0, math.pi, 7):
+            for ax, ay in ((1.0, 0.0), (0.0, 1.0), (0.7071, 0.7071)):
+                half = math.sin(tilt / 2)
+                physics.place(0, (5.0, 5.0, 2.0), (ax * half, ay * half, 0.0, math.cos(tilt / 2)))
+                lo, hi = physics.box(0)
+                starts, _ = lidar_rays(np.array(physics.state(0).position), float(yaw),
+                                       CFG.sensors)
+                inside = np.all((starts >= lo) & (starts <= hi), axis=1)
+                assert not inside.any()
+
+
+def test_a_trunk_just_beyond_the_beams_start_is_seen_at_its_range() -> None:
+    skin = 0.2  # m from the drone's centre: 14 cm from its own skin
+    ranges = scan((5.0, 5.0, 1.0), 0.0, [(5.0 + skin + 0.3, 5.0, 0.3)])
+    assert abs(ranges[0] - skin) < 0.05
