@@ -29,7 +29,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from common.bus import Bus, BusConfig  # noqa: E402
-from common.config import load_config  # noqa: E402
+from common.cli import add_mission_arguments, mission_config_from_args  # noqa: E402
 from common.keys import Keys  # noqa: E402
 from common.layout import launch_positions  # noqa: E402
 from scripts.bench_sim import BARE  # noqa: E402
@@ -82,12 +82,9 @@ def measure(n: int, sim_seconds: float, whole: bool = False) -> dict:
     settings = ["--mission", mission, "--drones", str(n),
                 "--set", f"sim.max_sim_time_s={sim_seconds + WARM_UP_S}",
                 "--set", "flight.hold_s=1e5", "--set", "flight.time_limit_s=1e5", *bare]
-    overrides: dict = {"name": mission, "drones": n}
-    for item in bare[1::2]:
-        key, value = item.split("=")
-        section, name = key.split(".")
-        overrides.setdefault(section, {})[name] = int(value) if value.isdigit() else float(value)
-    cfg = load_config(None, overrides)
+    parser = argparse.ArgumentParser()
+    add_mission_arguments(parser)
+    cfg = mission_config_from_args(parser.parse_args(settings))  # as the agents build theirs
     phases: dict[str, list[float]] = {"publish": [], "wait": [], "physics": [], "frame": []}
     sup = Supervisor(Path(tempfile.mkdtemp(prefix="bench-cpu-")))
     bus_cfg = BusConfig(listen=(f"tcp/127.0.0.1:{port}",))
