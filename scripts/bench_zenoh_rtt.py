@@ -27,6 +27,7 @@ import zenoh
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from common.bus import BusConfig, zenoh_config  # noqa: E402
 from scripts.launch import free_port  # noqa: E402
 
 MODES = ("callback", "fifo")
@@ -34,14 +35,10 @@ WARM_UP = 200
 
 
 def session(port: int, listen: bool) -> zenoh.Session:
-    conf = zenoh.Config()
-    conf.insert_json5("scouting/multicast/enabled", "false")
-    where = "listen/endpoints" if listen else "connect/endpoints"
-    conf.insert_json5(where, json.dumps([f"tcp/127.0.0.1:{port}"]))
-    if not listen:
-        conf.insert_json5("connect/timeout_ms", "-1")
-        conf.insert_json5("connect/exit_on_failure", "false")
-    return zenoh.open(conf)
+    """A loopback peer configured as the nodes' sessions are (``common.bus.zenoh_config``)."""
+    endpoint = (f"tcp/127.0.0.1:{port}",)
+    cfg = BusConfig(listen=endpoint) if listen else BusConfig(connect=endpoint)
+    return zenoh.open(zenoh_config(cfg))
 
 
 def publisher(s: zenoh.Session, key: str) -> zenoh.Publisher:
