@@ -11,20 +11,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from agents.control import Setpoint
 from agents.navigator import Navigator, NavState
-from agents.occupancy import BlockedGrid
-from agents.trajectory import Leg
 from common.config import ControlConfig, FlightConfig, PlanningConfig
+from common.control import Setpoint, touched_down
 from common.messages import AgentMode, Vec3
-
-TOUCHDOWN_SPEED = 0.25  # m/s: slower than this, low enough, counts as landed
-
-
-def touched_down(height: float, speed: float, rest_height: float, margin: float) -> bool:
-    """True when the body centre is within ``margin`` [m] of its resting height and the drone
-    moves slower than ``TOUCHDOWN_SPEED``."""
-    return height <= rest_height + margin and speed < TOUCHDOWN_SPEED
+from common.occupancy import BlockedGrid
+from common.trajectory import Leg
 
 
 @dataclass

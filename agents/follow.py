@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from agents.control import Setpoint
+from common.control import Setpoint
 
 CUT_M = 0.1  # how far the chord flown may stray from the path where it cuts a corner
 CORNER_DRIFT_M = 0.1  # how far the drone may drift outwards while turning at a corner

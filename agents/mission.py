@@ -14,13 +14,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from agents.control import Setpoint
-from agents.flight import touched_down
 from agents.navigator import Navigator, NavState
-from agents.occupancy import BlockedGrid
-from agents.trajectory import Leg
 from common.config import ControlConfig, FlightConfig, PlanningConfig, RescueConfig
+from common.control import Setpoint, touched_down
 from common.messages import AgentMode, Task, TaskKind, Vec3
+from common.occupancy import BlockedGrid
+from common.trajectory import Leg
 
 log = logging.getLogger(__name__)
 AIRBORNE_M = 0.1  # above its resting height a drone counts as flying when a task comes

@@ -19,13 +19,13 @@ from enum import StrEnum
 
 import numpy as np
 
-from agents.control import Setpoint
 from agents.follow import Follower, densify_marked, follow_step
-from agents.occupancy import BlockedGrid, nearest_free
 from agents.passing import straighten_through
 from agents.planning import Plan, Point, Tree, path_length, plan_in_slices
 from agents.shortest import shortest_path
 from common.config import PlanningConfig
+from common.control import Setpoint
+from common.occupancy import BlockedGrid, nearest_free
 
 log = logging.getLogger(__name__)
 START_ESCAPE_M = 1.0  # a drone inside an inflated obstacle first moves to free ground this near

@@ -18,13 +18,11 @@ from enum import StrEnum
 
 import numpy as np
 
-from agents.control import Kinematics, PidState, control_step
 from agents.flight import GotoFlight
 from agents.mission import TaskFlight
-from agents.occupancy import blocked_grids
-from agents.replica import MapReplica
 from common.bus import Bus
 from common.config import MissionConfig
+from common.control import Kinematics, PidState, control_step
 from common.frames import beam_ends, heading_to_world, yaw_of
 from common.grid import GridGeometry
 from common.inbox import drain
@@ -45,6 +43,8 @@ from common.messages import (
     Task,
     Vec3,
 )
+from common.occupancy import blocked_grids
+from common.replica import MapReplica
 
 log = logging.getLogger(__name__)
 STATUS_EVERY = 24  # frames between status messages (2 Hz at 48 Hz)

@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 
-from agents.occupancy import BlockedGrid
+from common.occupancy import BlockedGrid
 
 Point = tuple[float, float]
 

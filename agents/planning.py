@@ -1,7 +1,7 @@
 """RRT* (Karaman & Frazzoli, 2011) on a blocked-cell grid, as in the paper's Section III.D.
 
 ``plan(grid, start, goal, rng, params, clock)`` is a pure function of its arguments: the blocked
-grid (``agents.occupancy``), start and goal (x, y) [m; world], a numpy Generator, the planning
+grid (``common.occupancy``), start and goal (x, y) [m; world], a numpy Generator, the planning
 configuration and a clock (seconds, for the time budget). It returns a ``Plan`` or None.
 
 The tree lives in flat lists (position, cost, parent, children) and a numpy array, with a
@@ -23,8 +23,8 @@ import networkx as nx
 import numpy as np
 from scipy.spatial import cKDTree
 
-from agents.occupancy import BlockedGrid
 from common.config import PlanningConfig
+from common.occupancy import BlockedGrid
 
 Point = tuple[float, float]
 GAMMA_SCALE = 2.0 * math.sqrt(1.5)  # gamma_RRT* > 2 (1 + 1/d)^(1/d) (area / pi)^(1/d), d = 2

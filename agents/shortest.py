@@ -27,7 +27,7 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from agents.occupancy import BlockedGrid
+from common.occupancy import BlockedGrid
 
 Point = tuple[float, float]
 Box = tuple[int, int, int, int]  # first column, first row, end column, end row [cells]

@@ -74,7 +74,7 @@ class DroneParams:
 
 @dataclass(frozen=True)
 class ControlConfig:
-    """Gains [1/s, 1/s^2] and limits of the cascaded flight controller (``agents.control``)."""
+    """Gains [1/s, 1/s^2] and limits of the cascaded flight controller (``common.control``)."""
 
     pos_gain: float = _num(3.0, 0.0, 100.0)  # velocity setpoint per metre of position error
     vel_gain: float = _num(8.0, 0.0, 100.0)  # acceleration per m/s of velocity error

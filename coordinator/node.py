@@ -21,7 +21,6 @@ from pathlib import Path
 
 import numpy as np
 
-from agents.occupancy import blocked_from_map
 from common.bus import Bus
 from common.config import MissionConfig
 from common.files import write_json
@@ -39,6 +38,7 @@ from common.messages import (
     PersonReport,
     WorldEvent,
 )
+from common.occupancy import blocked_from_map
 from coordinator.coverage import CellStatus, Coverage
 from coordinator.dispatch import Dispatcher
 from coordinator.journal import Journal, recover

@@ -34,8 +34,8 @@ from common.grid import GridGeometry  # noqa: E402
 from common.keys import Keys  # noqa: E402
 from common.layout import BASE_XY, launch_positions  # noqa: E402
 from common.messages import ObstacleReport  # noqa: E402
-from coordinator.evaluation import map_quality  # noqa: E402
 from coordinator.mapping import OccupancyGrid, trace_beams  # noqa: E402
+from scripts.analysis.evaluation import map_quality  # noqa: E402
 from tests.integration.harness import fly_agents  # noqa: E402
 from world.forest import generate_forest  # noqa: E402
 from world.perception import Perception  # noqa: E402

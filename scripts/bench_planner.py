@@ -3,7 +3,7 @@
     scripts/bench_planner.py [--problems FILE] [--planners ours,ompl-rrtstar,ompl-bitstar]
                              [--budgets 0.5,2] [--seeds 3] [--json OUT] [--figure PNG]
 
-Every planner plans on the same inflated occupancy grid (``agents.occupancy``, built from the
+Every planner plans on the same inflated occupancy grid (``common.occupancy``, built from the
 problem's circles). A path counts as solved only if it is valid against the exact circles:
 inside the frame, from start to goal, every point at least radius + inflation from every trunk.
 Per kind: solved, median time to the first solution, and path length over the optimum at the
@@ -28,10 +28,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from agents.occupancy import BlockedGrid, blocked_from_circles  # noqa: E402
 from agents.planning import plan  # noqa: E402
 from common.config import ForestConfig, load_config  # noqa: E402
 from common.grid import GridGeometry  # noqa: E402
+from common.occupancy import BlockedGrid, blocked_from_circles  # noqa: E402
 from world.forest import generate_forest  # noqa: E402
 
 DEFAULT_PROBLEMS = ROOT.parent / "shared" / "benchmarks" / "planning" / "forest_problems.json"

@@ -7,7 +7,7 @@ rescue planner alone on the shared forest problems.
 
 Per mission: time from the first sighting to delivery [sim s], the reported position's error,
 the package's landing distance, the flown rescue path over the exact optimum
-(``coordinator.optimal``), the planned path over it, and the rescue drone's planning CPU time.
+(``scripts.analysis.optimal``), the planned path over it, and the rescue drone's planning CPU time.
 A run directory ``DIR/n3-balanced-s<seed>`` (as ``bench_coverage.py`` leaves them) or one of
 this script's earlier runs is reused (judged again) when it holds a report. The planner part:
 ``agents.shortest.shortest_path`` on every S1 problem of
@@ -29,10 +29,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from agents.occupancy import blocked_from_circles  # noqa: E402
 from agents.shortest import path_length, shortest_path  # noqa: E402
 from common.grid import GridGeometry  # noqa: E402
-from coordinator.evaluation import evaluate_run  # noqa: E402
+from common.occupancy import blocked_from_circles  # noqa: E402
+from scripts.analysis.evaluation import evaluate_run  # noqa: E402
 
 PROBLEMS = ROOT.parent / "shared" / "benchmarks" / "planning" / "forest_problems.json"
 RUNS = Path("/tmp/bench_rescue")

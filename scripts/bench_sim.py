@@ -27,9 +27,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from agents.control import Kinematics, PidState, Setpoint, control_step  # noqa: E402
 from common.bus import Bus, BusConfig, BusMode  # noqa: E402
 from common.config import MissionConfig, load_config  # noqa: E402
+from common.control import Kinematics, PidState, Setpoint, control_step  # noqa: E402
 from common.keys import Keys  # noqa: E402
 from common.messages import DroneState, EventKind, WorldEvent  # noqa: E402
 from scripts.launch import Layout, Supervisor, free_port, plan_children, tail  # noqa: E402

@@ -48,13 +48,13 @@ from common.process import (  # noqa: E402
     EXIT_TIMEOUT,
     EXIT_USAGE,
 )
-from coordinator.evaluation import evaluate_run  # noqa: E402
-from coordinator.figures import write_figures  # noqa: E402
-from coordinator.mission_log import read_log  # noqa: E402
 from coordinator.recorder import READY as RECORDER_READY  # noqa: E402
 from coordinator.recorder import RECORDING  # noqa: E402
 from coordinator.recording import read_recording  # noqa: E402
-from coordinator.summary import write_summary  # noqa: E402
+from scripts.analysis.evaluation import evaluate_run  # noqa: E402
+from scripts.analysis.figures import write_figures  # noqa: E402
+from scripts.analysis.mission_log import read_log  # noqa: E402
+from scripts.analysis.summary import write_summary  # noqa: E402
 
 GRACE_S = 5.0
 TARGET_SPACING_M = 0.5  # drone i flies to --goto + (i * spacing, 0, 0)
@@ -499,7 +499,7 @@ def write_aborted_report(run_dir: Path, reason: str, wall_s: float) -> dict:
 
 
 def write_figures_and_summary(run_dir: Path, report: dict) -> None:
-    """The run's PNG figures and ``summary.md`` (see ``coordinator.figures``)."""
+    """The run's PNG figures and ``summary.md`` (see ``scripts.analysis.figures``)."""
     figures = write_figures(run_dir, report)
     summary = write_summary(run_dir, report, figures)
     print(f"launcher: {len(figures)} figures and {summary}", flush=True)

@@ -1,11 +1,11 @@
-"""Figures and summary of one mission run: the four PNG figures of ``coordinator.figures``
+"""Figures and summary of one mission run: the four PNG figures of ``scripts.analysis.figures``
 (the paper's Fig. 1 and Fig. 2, coverage against time, the rescue path against the optimum)
-and ``summary.md`` (``coordinator.summary``), written into the run directory.
+and ``summary.md`` (``scripts.analysis.summary``), written into the run directory.
 
     .venv/bin/python scripts/plot_run.py RUN_DIR [--seed N]
 
 Reads only files of the run directory: ``report.json``, or, when it is missing, the report
-built from the other files (``coordinator.evaluation.evaluate_run``, without the wall time).
+built from the other files (``scripts.analysis.evaluation.evaluate_run``, without the wall time).
 """
 
 from __future__ import annotations
@@ -17,9 +17,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from coordinator.evaluation import evaluate_run
-from coordinator.figures import load_run, map_paths_figure, write_figures
-from coordinator.summary import write_summary
+from scripts.analysis.evaluation import evaluate_run
+from scripts.analysis.figures import load_run, map_paths_figure, write_figures
+from scripts.analysis.summary import write_summary
 
 
 def fig1(run_dir: Path, out: Path) -> Path:

@@ -23,16 +23,16 @@ sys.path.insert(0, str(ROOT))
 from common.files import write_json  # noqa: E402
 from common.keys import valid_name  # noqa: E402
 from common.process import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE  # noqa: E402
-from coordinator.figures import draw_coverage_time, draw_map_paths  # noqa: E402
-from coordinator.mission_log import (  # noqa: E402
+from coordinator.recorder import READY, RECORDING  # noqa: E402
+from coordinator.recording import read_recording  # noqa: E402
+from scripts.analysis.figures import draw_coverage_time, draw_map_paths  # noqa: E402
+from scripts.analysis.mission_log import (  # noqa: E402
     MissionLog,
     mission_config,
     read_log,
     replay_coverage,
     replayed_coverage_figures,
 )
-from coordinator.recorder import READY, RECORDING  # noqa: E402
-from coordinator.recording import read_recording  # noqa: E402
 from scripts.launch import Child, Layout, Supervisor, bus_args, free_port, tail  # noqa: E402
 from world.coverage import GroundCoverage  # noqa: E402
 from world.forest import Forest, mission_forest  # noqa: E402

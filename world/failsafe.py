@@ -9,10 +9,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from agents.control import Kinematics, PidState, Setpoint, control_step
-from agents.flight import touched_down
-from agents.trajectory import Leg
 from common.config import ControlConfig, DroneParams, FlightConfig, SimConfig
+from common.control import Kinematics, PidState, Setpoint, control_step, touched_down
+from common.trajectory import Leg
 
 
 @dataclass

@@ -24,9 +24,9 @@ from pathlib import Path
 
 import numpy as np
 
-from agents.control import Kinematics
 from common.bus import Bus
 from common.config import MissionConfig
+from common.control import Kinematics
 from common.files import write_json
 from common.messages import (
     DroneState,

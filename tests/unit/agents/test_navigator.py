@@ -7,9 +7,9 @@ import dataclasses
 import numpy as np
 
 from agents.navigator import Navigator, NavState
-from agents.occupancy import blocked_from_circles
 from common.config import load_config
 from common.grid import GridGeometry
+from common.occupancy import blocked_from_circles
 
 CFG = load_config()
 GEOMETRY = GridGeometry(20.0, 20.0, 0.1)

@@ -8,9 +8,9 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from agents.occupancy import blocked_from_circles
 from agents.passing import foot, straighten_through
 from common.grid import GridGeometry
+from common.occupancy import blocked_from_circles
 
 GEOMETRY = GridGeometry(20.0, 20.0, 0.1)
 EMPTY = blocked_from_circles(GEOMETRY, np.zeros((0, 3)), 0.25)

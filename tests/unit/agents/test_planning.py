@@ -15,10 +15,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from agents import planning
-from agents.occupancy import blocked_from_circles, nearest_free
 from agents.planning import Tree, plan
 from common.config import ForestConfig, load_config
 from common.grid import GridGeometry
+from common.occupancy import blocked_from_circles, nearest_free
 from world.forest import generate_forest
 
 PARAMS = load_config().planning

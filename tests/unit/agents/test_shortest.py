@@ -15,9 +15,9 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from agents import shortest
-from agents.occupancy import BlockedGrid, blocked_from_circles
 from agents.shortest import cell_route, path_length, shortest_path
 from common.grid import GridGeometry
+from common.occupancy import BlockedGrid, blocked_from_circles
 
 ROOT = Path(__file__).resolve().parents[3]
 PROBLEMS = ROOT.parent / "shared" / "benchmarks" / "planning" / "forest_problems.json"

@@ -11,7 +11,7 @@ from functools import cached_property
 
 import numpy as np
 
-from agents.control import Setpoint
+from common.control import Setpoint
 
 
 def trapezoid(distance: float, vmax: float, amax: float, t: float) -> tuple[float, float, float]:

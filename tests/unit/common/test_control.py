@@ -10,8 +10,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from agents.control import Kinematics, PidState, Setpoint, control_step, mix
 from common.config import ControlConfig, DroneParams
+from common.control import Kinematics, PidState, Setpoint, control_step, mix
 from common.drone import mixer_matrix
 from common.frames import quat_matrix
 from world.physics import Physics

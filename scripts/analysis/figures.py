@@ -13,7 +13,7 @@ also the number of tree edges drawn); ``write_figures`` loads a run directory's 
 - ``coverage_time.png``: the ground seen against sim time, per drone and by all together
   (``coverage_history.npz``, written by the world).
 - ``rescue_path.png``: each rescue drone's flown track from dispatch to its arrival over the
-  person, against the exact optimal path (``coordinator.optimal``) on the true trunks.
+  person, against the exact optimal path (``scripts.analysis.optimal``) on the true trunks.
 
 A figure whose data the run lacks (no person served, no coverage history) is still written,
 with a note saying so, so that every run directory holds the same four files.
@@ -41,18 +41,18 @@ from matplotlib.patches import Circle
 from scipy.spatial import cKDTree
 
 from agents.navigator import START_ESCAPE_M
-from agents.occupancy import BlockedGrid, blocked_from_map, nearest_free
 from agents.planning import Plan, plan
 from common.config import PlanningConfig
 from common.grid import Cell, GridGeometry
-from coordinator.optimal import OptimalPath, sample, shortest_path
+from common.occupancy import BlockedGrid, blocked_from_map, nearest_free
+from scripts.analysis.optimal import OptimalPath, sample, shortest_path
 
 Point = tuple[float, float]
 COLOURS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
 DPI = 120
 RRT_ITERATIONS = 2000  # RRT* iterations of the Fig. 2 tree (a fixed count: reproducible)
 NO_PERSON_REACH_M = 10.0  # with no person, Fig. 2 plans from the base this far along x and y
-ARRIVE_SLACK_M = 0.05  # as coordinator.evaluation: 4 Hz samples show the arrival a little out
+ARRIVE_SLACK_M = 0.05  # as scripts.analysis.evaluation: 4 Hz samples show the arrival a little out
 FIGURES = ("fig1_map_paths.png", "fig2_rrt_tree.png", "coverage_time.png", "rescue_path.png")
 
 
@@ -117,7 +117,7 @@ def polyline_length(xy: np.ndarray) -> float:
 
 def detected_trunks(states: np.ndarray, resolution_m: float, trees: np.ndarray) -> np.ndarray:
     """Per trunk (rows x, y, r [m]) whether the map shows it: an occupied cell's centre within
-    r + one cell of its centre (the recall rule of ``coordinator.evaluation.map_quality``)."""
+    r + one cell of its centre (the recall rule of ``scripts.analysis.evaluation.map_quality``)."""
     trees = np.asarray(trees, float).reshape(-1, 3)
     states = np.asarray(states)
     occupied = np.flatnonzero(states.ravel() == Cell.OCCUPIED)
@@ -343,7 +343,7 @@ def rescue_leg(track: np.ndarray, person: int, rescuer: str, target: Point, aim:
                dispatched_at_s: float, delivered_at_s: float, trees: np.ndarray,
                inflation_m: float, bounds: tuple[float, float, float, float],
                arrive_m: float = 0.5) -> RescueLeg:
-    """The rescue of ``person`` as ``coordinator.evaluation.rescue_figures`` measures it: the
+    """The rescue of ``person`` as ``scripts.analysis.evaluation.rescue_figures`` measures it: the
     track (rows t, x, y, z) from dispatch until it first comes within ``arrive_m`` of ``aim``
     (where the drone was sent) or the delivery, whichever is first; the optimum from the
     track's sample nearest the dispatch to ``target`` on ``trees`` inflated by ``inflation_m``

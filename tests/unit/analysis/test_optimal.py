@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from coordinator import optimal
-from coordinator.optimal import OptimalPath, sample, separated, shortest_path
+from scripts.analysis import optimal
+from scripts.analysis.optimal import OptimalPath, sample, separated, shortest_path
 
 PROBLEMS = (Path(__file__).resolve().parents[3] / ".." / "shared" / "benchmarks" / "planning"
             / "forest_problems.json")

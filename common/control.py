@@ -183,3 +183,12 @@ def control_step(params: DroneParams, gains: ControlConfig, state: Kinematics, s
     omega = state.angular_velocity.tolist()
     torque = _attitude_torque(params, gains, rot, (omega[0], omega[1], omega[2]), b3, sp.yaw)
     return mix(params, max(thrust, 0.0), torque), pid
+
+
+TOUCHDOWN_SPEED = 0.25  # m/s: slower than this, low enough, counts as landed
+
+
+def touched_down(height: float, speed: float, rest_height: float, margin: float) -> bool:
+    """True when the body centre is within ``margin`` [m] of its resting height and the drone
+    moves slower than ``TOUCHDOWN_SPEED``."""
+    return height <= rest_height + margin and speed < TOUCHDOWN_SPEED

@@ -14,7 +14,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from common.grid import Cell, GridGeometry
-from coordinator.optimal import shortest_path
+from scripts.analysis.optimal import shortest_path
 
 PRECISION_CELLS = 2  # an occupied cell this many cells from a trunk's skin still counts
 
@@ -135,7 +135,7 @@ def rescue_figures(truth: dict, found: list[dict], packages: list[dict],
     the package landed, the rescue path flown (from dispatch until the rescue drone is within
     ``arrive_m`` of where it was sent, plus the straight remainder to the person; not the hover
     and descent over them) and planned
-    against the exact optimum from where the rescue drone started (``coordinator.optimal``, on
+    against the exact optimum from where the rescue drone started (``scripts.analysis.optimal``, on
     the true trunks inflated alike)."""
     trees = np.asarray(truth["trees"], float).reshape(-1, 3)
     bounds = (0.0, 0.0, float(truth["width_m"]), float(truth["height_m"]))

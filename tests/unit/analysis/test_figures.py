@@ -13,7 +13,7 @@ import pytest
 
 from common.config import PlanningConfig
 from common.grid import Cell
-from coordinator.figures import (
+from scripts.analysis.figures import (
     FIGURES,
     detected_trunks,
     draw_coverage_time,
@@ -24,7 +24,7 @@ from coordinator.figures import (
     rescue_leg,
     write_figures,
 )
-from coordinator.summary import render_summary, write_summary
+from scripts.analysis.summary import render_summary, write_summary
 
 RES = 0.1
 SIDE_M = 8.0

@@ -18,8 +18,8 @@ from common.grid import GridGeometry
 from common.keys import Keys
 from common.messages import DroneState, MapUpdate, MissionEvent, MissionStatus
 from coordinator.coverage import CellStatus
-from coordinator.evaluation import coverage_of
 from coordinator.recording import Recording
+from scripts.analysis.evaluation import coverage_of
 from world.coverage import RESOLUTION_M, GroundCoverage, detector_every
 from world.forest import Forest, mission_forest
 

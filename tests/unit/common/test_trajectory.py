@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from agents.trajectory import Leg, trapezoid, trapezoid_duration
+from common.trajectory import Leg, trapezoid, trapezoid_duration
 
 
 @given(distance=st.floats(0.01, 100), vmax=st.floats(0.1, 5), amax=st.floats(0.1, 5))
