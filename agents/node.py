@@ -12,7 +12,6 @@ import logging
 import queue
 import threading
 import time
-import zlib
 from dataclasses import dataclass
 from enum import StrEnum
 
@@ -271,11 +270,7 @@ class AgentNode:
         return report
 
     def _apply_update(self, update: MapUpdate) -> None:
-        cells = update.cell_array
-        size = self.map.geometry.size
-        if len(cells) > size or (len(cells) and int(cells.max()) >= size):
-            raise ValueError(f"map update {update.seq} names cells outside the {size} of this "
-                             "map")
+        self.map.check(update)
         self._check_seq(update.seq)
         if self.map.apply(update):
             self._map_dirty = True
@@ -290,13 +285,6 @@ class AgentNode:
 
     def _load_snapshot(self, snapshot: MapSnapshot) -> None:
         self._check_seq(snapshot.seq)
-        try:  # never inflate more than the map holds
-            size = len(zlib.decompressobj().decompress(snapshot.states,
-                                                       self.map.geometry.size + 1))
-        except zlib.error as exc:
-            raise ValueError(f"snapshot states: {exc}") from None
-        if size != self.map.geometry.size:
-            raise ValueError(f"snapshot of {size} states, expected {self.map.geometry.size}")
         self.map.load(snapshot)
 
     def _sync_map(self) -> None:

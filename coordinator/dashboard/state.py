@@ -12,7 +12,6 @@ Positions are metres in the world frame, origin at the base corner (0, 0), x eas
 from __future__ import annotations
 
 import math
-import zlib
 from collections import Counter, deque
 from dataclasses import dataclass, field
 from enum import StrEnum
@@ -21,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from common.config import MissionConfig
-from common.grid import Cell, GridGeometry
+from common.grid import GridGeometry
 from common.messages import (
     AgentMode,
     AgentStatus,
@@ -35,6 +34,7 @@ from common.messages import (
     MissionStatus,
     WorldEvent,
 )
+from common.replica import MapReplica
 
 STALE_AFTER_S = 2.0  # wall s without a drone state before its link counts as stale
 TRAIL_EVERY_S = 0.5  # sim s between trail points ...
@@ -153,8 +153,6 @@ class DashboardState:
     status: MissionStatus | None = field(default=None, init=False)
     finished_wall_s: float | None = field(default=None, init=False)  # final phase or world stop
     world_stopped: bool = field(default=False, init=False)
-    map_seq: int = field(default=0, init=False)
-    map_gaps: int = field(default=0, init=False)
     bus_rejects: int = field(default=0, init=False)  # set by the process from ``Bus.dropped``
     ignored: Counter[str] = field(default_factory=Counter, init=False)  # messages, by reason
     messages: int = field(default=0, init=False)
@@ -166,7 +164,7 @@ class DashboardState:
                                          cfg.map.resolution_m)
         self.cell_geometry = GridGeometry(cfg.forest.width_m, cfg.forest.height_m,
                                           cfg.coverage.cell_m)
-        self.map_grid = np.full(self.map_geometry.shape, Cell.UNKNOWN, np.uint8)
+        self.map = MapReplica(self.map_geometry)
         self.drones: dict[str, DroneTrack] = {}
         for role, ids, points in ((Role.SCOUT, cfg.drone_ids, TRAIL_POINTS),
                                   (Role.RESCUE, cfg.rescuer_ids, RESCUE_TRAIL_POINTS)):
@@ -446,34 +444,33 @@ class DashboardState:
         self._advance(msg.sim_time, wall_s)
 
     def _on_map_update(self, msg: MapUpdate, wall_s: float) -> None:
-        if msg.seq <= self.map_seq:
-            return  # already in the snapshot, or a duplicate
-        if msg.seq != self.map_seq + 1:
-            self.map_gaps += 1
-        self.map_seq = msg.seq
-        cells, states = msg.cell_array, msg.state_array
-        inside = cells < self.map_grid.size
-        if not inside.all():
-            self.ignored["map cell outside the grid"] += int((~inside).sum())
-            cells, states = cells[inside], states[inside]
-        self.map_grid.reshape(-1)[cells] = states
+        try:
+            self.map.apply(msg)
+        except ValueError:
+            self.ignored["map cell outside the grid"] += 1
+            return
+        if self.map.needs_snapshot:
+            self.map.skip_gap()  # a viewer draws what it has rather than wait for a snapshot
         self._advance(msg.sim_time, wall_s)
 
     def _on_map_snapshot(self, msg: MapSnapshot, wall_s: float) -> None:
-        if (msg.ny, msg.nx) != self.map_grid.shape or msg.seq < self.map_seq:
-            self.ignored["map snapshot of another grid or older"] += 1
-            return
         try:
-            raw = zlib.decompress(msg.states)
-        except zlib.error:
-            self.ignored["map snapshot not zlib"] += 1
-            return
-        states = np.frombuffer(raw, np.uint8)
-        if states.size != self.map_grid.size or (states > Cell.OCCUPIED).any():
-            self.ignored["map snapshot of another grid or older"] += 1
-            return
-        self.map_grid = states.reshape(self.map_grid.shape).copy()
-        self.map_seq = msg.seq
+            self.map.load(msg)
+        except ValueError:
+            self.ignored["map snapshot of another grid"] += 1
+
+    @property
+    def map_grid(self) -> np.ndarray:
+        """The shared map as the dashboard knows it, (ny, nx) ``Cell`` values."""
+        return self.map.grid
+
+    @property
+    def map_seq(self) -> int:
+        return self.map.seq
+
+    @property
+    def map_gaps(self) -> int:
+        return self.map.gaps_skipped
 
     def _log(self, sim_time: float, kind: str, text: str) -> None:
         self.events.append(EventLine(sim_time, str(kind), text))

@@ -17,6 +17,7 @@ from common.config import MissionConfig, build
 from common.grid import GridGeometry
 from common.keys import Keys
 from common.messages import DroneState, MapUpdate, MissionEvent, MissionStatus
+from common.replica import MapReplica
 from coordinator.coverage import CellStatus
 from coordinator.recording import Recording
 from scripts.analysis.evaluation import coverage_of
@@ -62,7 +63,7 @@ def read_log(recording: Recording) -> MissionLog:
     keys = Keys(cfg.name)
     state_keys = {keys.drone_state(d): d for d in cfg.all_drone_ids}
     geometry = GridGeometry(cfg.forest.width_m, cfg.forest.height_m, cfg.map.resolution_m)
-    grid = np.zeros(geometry.size, np.uint8)
+    replica = MapReplica(geometry)
     for m in recording.messages:
         try:
             if m.key in state_keys:
@@ -70,17 +71,15 @@ def read_log(recording: Recording) -> MissionLog:
                 if state.sender == "world" and state.drone_id == state_keys[m.key]:
                     log.states[state.drone_id].append(state)
             elif m.key == keys.map_update:
-                update = decode(MapUpdate, m.payload)
-                cells = update.cell_array
-                ok = cells < grid.size
-                grid[cells[ok]] = update.state_array[ok]
+                replica.apply(decode(MapUpdate, m.payload))
+                replica.skip_gap()  # the recording holds what reached the bus, gaps and all
             elif m.key == keys.mission_status:
                 log.status = decode(MissionStatus, m.payload)
             elif m.key == keys.mission_event:
                 log.events.append(decode(MissionEvent, m.payload))
-        except DecodeError:
+        except (DecodeError, ValueError):
             log.invalid += 1
-    log.map_states = grid.reshape(geometry.shape)
+    log.map_states = replica.grid
     return log
 
 
