@@ -21,6 +21,14 @@ class Cell(IntEnum):
     OCCUPIED = 2
 
 
+class CellStatus(IntEnum):
+    """What the mission knows of a coverage cell, as ``MissionStatus.cells`` carries it."""
+
+    PENDING = 0
+    SCANNED = 1
+    UNREACHABLE = 2
+
+
 @dataclass(frozen=True)
 class GridGeometry:
     """A ``width_m`` x ``height_m`` area [m; world] cut into cells of ``resolution_m``."""

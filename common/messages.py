@@ -226,7 +226,7 @@ class MissionPhase(StrEnum):
 class MissionStatus:
     """The coordinator's view of the mission at ``sim_time`` [s]: its phase and the coverage
     grid: cell counts, and ``cell_states`` one uint8 per cell, row-major from the base corner
-    (0 pending, 1 scanned, 2 unreachable; ``coordinator.coverage.CellStatus``). Per scout in
+    (0 pending, 1 scanned, 2 unreachable; ``common.grid.CellStatus``). Per scout in
     ``drones`` the cells it scanned (``drone_cells``); persons found and served so far;
     ``detail`` gives the reason of a final phase."""
 

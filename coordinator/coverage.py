@@ -10,23 +10,16 @@ a cell is reachable when free ground inside it connects to the base through free
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from enum import IntEnum
 
 import networkx as nx
 import numpy as np
 from scipy import ndimage
 
 from common.config import MissionConfig
-from common.grid import GridGeometry
+from common.grid import CellStatus, GridGeometry
 
 CellId = tuple[int, int]  # (column, row), as the allocators use
 NEAR_JOINED_M = 0.6  # a waypoint this near ground joined to the base stays where it is
-
-
-class CellStatus(IntEnum):
-    PENDING = 0
-    SCANNED = 1
-    UNREACHABLE = 2
 
 
 @dataclass

@@ -24,7 +24,7 @@ import numpy as np
 from common.bus import Bus
 from common.config import MissionConfig
 from common.files import write_json
-from common.grid import GridGeometry
+from common.grid import CellStatus, GridGeometry
 from common.inbox import drain
 from common.layout import BASE_XY, launch_positions
 from common.messages import (
@@ -39,7 +39,7 @@ from common.messages import (
     WorldEvent,
 )
 from common.occupancy import blocked_from_map
-from coordinator.coverage import CellStatus, Coverage
+from coordinator.coverage import Coverage
 from coordinator.dispatch import Dispatcher
 from coordinator.journal import Journal, recover
 from coordinator.mapping import OccupancyGrid, trace_beams

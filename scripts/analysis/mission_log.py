@@ -14,11 +14,10 @@ import numpy as np
 
 from common.codec import DecodeError, decode
 from common.config import MissionConfig, build
-from common.grid import GridGeometry
+from common.grid import CellStatus, GridGeometry
 from common.keys import Keys
 from common.messages import DroneState, MapUpdate, MissionEvent, MissionStatus
 from common.replica import MapReplica
-from coordinator.coverage import CellStatus
 from coordinator.recording import Recording
 from scripts.analysis.evaluation import coverage_of
 from world.coverage import RESOLUTION_M, GroundCoverage, detector_every

@@ -9,8 +9,8 @@ import numpy as np
 
 from common.codec import encode
 from common.config import load_config
+from common.grid import CellStatus
 from common.messages import AgentStatus, ObstacleReport, PersonReport
-from coordinator.coverage import CellStatus
 from coordinator.node import CoordinatorNode
 
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from common.config import load_config
-from common.grid import GridGeometry
-from coordinator.coverage import CellStatus, Coverage, unreachable_cells
+from common.grid import CellStatus, GridGeometry
+from coordinator.coverage import Coverage, unreachable_cells
 
 CELLS = GridGeometry(12.0, 12.0, 3.0)  # 4 x 4 cells
 FINE = GridGeometry(12.0, 12.0, 0.1)

@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from common.config import load_config
+from common.grid import CellStatus
 from common.messages import AgentMode, AgentStatus, MissionPhase, PersonReport, Task, TaskKind
-from coordinator.coverage import CellStatus, Coverage
+from coordinator.coverage import Coverage
 from coordinator.dispatch import RESEND_S, Dispatcher
 
 HOMES = {"d1": (1.0, 1.0), "d2": (1.6, 1.0), "d3": (1.0, 1.6), "r1": (1.6, 1.6)}
