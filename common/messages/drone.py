@@ -1,0 +1,146 @@
+"""Messages about one drone between the world and its agent: its state, the rotor command
+that answers it, its sensors' readings and the release of its relief package."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from common.messages.fields import (
+    MAX_RPM,
+    WORLD,
+    Quat,
+    Rpm4,
+    Vec3,
+    array_of,
+    check_finite,
+    check_frame,
+    check_name,
+    check_sender,
+    check_time,
+)
+
+
+@dataclass(frozen=True, slots=True)
+class DroneState:
+    """One drone's state at the start of control frame ``frame``, all in the world frame.
+
+    position [m], orientation quaternion (x, y, z, w) body -> world, velocity [m/s],
+    angular_velocity [rad/s], sim_time [s] since the world started. ``failsafe`` is True while
+    the world, not the agent, flies the drone.
+    """
+
+    SCHEMA: ClassVar[int] = 1
+    KEY_ID_FIELD: ClassVar[str] = "drone_id"
+
+    sender: str
+    drone_id: str
+    frame: int
+    sim_time: float
+    position: Vec3
+    orientation: Quat
+    velocity: Vec3
+    angular_velocity: Vec3
+    failsafe: bool
+
+    def check(self) -> None:
+        check_sender(self.sender, WORLD)
+        check_name(self.drone_id, "drone_id")
+        check_frame(self.frame)
+        check_time(self.sim_time)
+        norm = math.sqrt(sum(q * q for q in self.orientation))
+        if abs(norm - 1.0) > 1e-3:
+            raise ValueError(f"orientation is not a unit quaternion (norm {norm:.4f})")
+
+
+@dataclass(frozen=True, slots=True)
+class RotorCommand:
+    """Rotor speeds [RPM] for rotors 0..3 that answer the state of control frame ``frame``."""
+
+    SCHEMA: ClassVar[int] = 1
+    KEY_ID_FIELD: ClassVar[str] = "sender"
+
+    sender: str
+    frame: int
+    rpm: Rpm4
+
+    def check(self) -> None:
+        check_frame(self.frame)
+        if any(not 0.0 <= w <= MAX_RPM for w in self.rpm):
+            raise ValueError(f"rpm {self.rpm} outside [0, {MAX_RPM:g}]")
+
+
+@dataclass(frozen=True, slots=True)
+class LidarScan:
+    """One sweep of drone ``drone_id``'s stabilised horizontal lidar at control frame ``frame``.
+
+    Beam i points at ``angle_min + i * angle_step`` [rad] from body x towards body y, in the
+    horizontal plane through the drone (the scanner is levelled; its heading follows the body).
+    ``ranges`` holds float32 distances [m]; ``max_range`` means the beam hit nothing.
+    """
+
+    SCHEMA: ClassVar[int] = 1
+    KEY_ID_FIELD: ClassVar[str] = "drone_id"
+
+    sender: str
+    drone_id: str
+    frame: int
+    sim_time: float
+    angle_min: float
+    angle_step: float
+    max_range: float
+    ranges: bytes
+
+    @property
+    def range_array(self) -> np.ndarray:
+        return array_of(self.ranges, "<f4", "ranges")
+
+    def check(self) -> None:
+        check_sender(self.sender, WORLD)
+        check_name(self.drone_id, "drone_id")
+        check_frame(self.frame)
+        check_time(self.sim_time)
+        r = self.range_array
+        check_finite(r, "ranges")
+        if not 0 < self.max_range <= 1000:
+            raise ValueError(f"max_range {self.max_range} outside (0, 1000]")
+        if r.size and (r.min() < 0 or r.max() > self.max_range):
+            raise ValueError("ranges outside [0, max_range]")
+
+
+@dataclass(frozen=True, slots=True)
+class PersonSighting:
+    """A person seen by drone ``drone_id``'s downward detector: the offset from the drone to
+    the person [m] in the drone's heading frame (x forward, y left, z up, levelled)."""
+
+    SCHEMA: ClassVar[int] = 1
+    KEY_ID_FIELD: ClassVar[str] = "drone_id"
+
+    sender: str
+    drone_id: str
+    frame: int
+    sim_time: float
+    offset: Vec3
+
+    def check(self) -> None:
+        check_sender(self.sender, WORLD)
+        check_name(self.drone_id, "drone_id")
+        check_frame(self.frame)
+        check_time(self.sim_time)
+
+
+@dataclass(frozen=True, slots=True)
+class PackageDrop:
+    """Drone ``sender`` releases its relief package at control frame ``frame``."""
+
+    SCHEMA: ClassVar[int] = 1
+    KEY_ID_FIELD: ClassVar[str] = "sender"
+
+    sender: str
+    frame: int
+
+    def check(self) -> None:
+        check_frame(self.frame)
