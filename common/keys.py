@@ -6,6 +6,7 @@ import re
 from dataclasses import dataclass
 
 ROOT = "sar"
+AGENT_ROLE = "agent"  # liveliness role of a drone agent (its node id: the drone id)
 _CHUNK = re.compile(r"^[A-Za-z0-9_\-]{1,64}$")
 
 

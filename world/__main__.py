@@ -12,6 +12,7 @@ from common.cli import ConfigError, add_mission_arguments, start_process
 from common.config import MissionConfig
 from common.keys import Keys
 from common.layout import launch_positions
+from common.messages import WORLD
 from common.process import EXIT_OK, EXIT_USAGE
 from world.forest import mission_forest, mission_rngs
 from world.node import WorldNode
@@ -26,7 +27,7 @@ def run(cfg: MissionConfig, bus_cfg: BusConfig, stop: threading.Event, gui: bool
     if run_dir is not None:
         run_dir.mkdir(parents=True, exist_ok=True)
         forest.write(run_dir / "ground_truth.json")  # for the evaluation; nobody else reads it
-    with (Bus(bus_cfg, Keys(cfg.name), "world") as bus,
+    with (Bus(bus_cfg, Keys(cfg.name), WORLD) as bus,
           Physics(cfg.drone, cfg.sim.physics_hz, launch_positions(cfg), gui=gui) as physics):
         physics.add_forest(forest.trees, forest.tree_height_m, forest.persons)
         perception = Perception(cfg, physics, forest, list(cfg.all_drone_ids), sensor_rng)
@@ -42,14 +43,14 @@ def main(argv: list[str] | None = None) -> int:
                         help="write the ground truth and the world's results here")
     add_bus_arguments(parser)
     args = parser.parse_args(argv)
-    started = start_process("world", args)
+    started = start_process(WORLD, args)
     if started is None:
         return EXIT_USAGE
     cfg, stop = started
     try:
         return run(cfg, bus_config_from_args(args), stop, gui=args.gui, run_dir=args.run_dir)
     except ConfigError as exc:  # e.g. a forest too dense to generate
-        print(f"world: error: {exc}", file=sys.stderr)
+        print(f"{WORLD}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
 
 

@@ -28,7 +28,9 @@ from common.bus import Bus
 from common.config import MissionConfig
 from common.control import Kinematics
 from common.files import write_json
+from common.keys import AGENT_ROLE
 from common.messages import (
+    WORLD,
     DroneState,
     EventKind,
     LidarScan,
@@ -45,7 +47,6 @@ from world.physics import BodyState, Physics
 
 log = logging.getLogger(__name__)
 
-AGENT_ROLE = "agent"
 DROP_BELOW_M = 0.1  # a package is released this far under the drone's centre
 DROP_EVERY_S = 2.0  # at most one package per drone this often
 DROP_LATE_S = 1.0  # a release asked for at a frame older than this is stale
@@ -116,7 +117,7 @@ class WorldNode:
                       lambda _key, msg: self._inbox.put(("drop", msg)))
         self.packages: list[Package] = []
         self.mission_over = ""  # why the coordinator ended the mission, once it has
-        self._token = bus.declare_token("world", "world")
+        self._token = bus.declare_token(WORLD, WORLD)
 
     @property
     def sim_time(self) -> float:
@@ -124,7 +125,7 @@ class WorldNode:
 
     def event(self, kind: EventKind, drone_id: str = "", detail: str = "") -> None:
         log.info("event %s %s %s", kind.value, drone_id, detail)
-        self._events.put(WorldEvent("world", self.frame, self.sim_time, kind.value, drone_id,
+        self._events.put(WorldEvent(WORLD, self.frame, self.sim_time, kind.value, drone_id,
                                     detail))
 
     def _handle(self, item: tuple) -> str | None:
@@ -153,14 +154,15 @@ class WorldNode:
         cmd: RotorCommand = item[1]
         link = self.links.get(cmd.sender)
         if link is None:
-            self.bus.reject("cmd", f"drone/{cmd.sender}/cmd", "no such drone in this world")
+            self.bus.reject("cmd", self.bus.keys.drone_cmd(cmd.sender),
+                            "no such drone in this world")
             return None
         if cmd.frame > self.frame:
-            self.bus.reject("cmd", f"drone/{cmd.sender}/cmd",
+            self.bus.reject("cmd", self.bus.keys.drone_cmd(cmd.sender),
                             f"frame {cmd.frame} is in the future (now {self.frame})")
             return None
         if cmd.frame <= link.cmd_frame:
-            self.bus.reject("cmd", f"drone/{cmd.sender}/cmd",
+            self.bus.reject("cmd", self.bus.keys.drone_cmd(cmd.sender),
                             f"frame {cmd.frame} already answered")
             return None
         if not link.responsive:
@@ -171,7 +173,7 @@ class WorldNode:
             link.rpm = np.asarray(cmd.rpm, float)
             link.cmd_frame, link.fresh = cmd.frame, True
             return cmd.sender
-        self.bus.reject("cmd", f"drone/{cmd.sender}/cmd",
+        self.bus.reject("cmd", self.bus.keys.drone_cmd(cmd.sender),
                         f"frame {cmd.frame} is past (now {self.frame})")
         return None
 
@@ -223,7 +225,7 @@ class WorldNode:
         t = self.sim_time
         states = [self.physics.state(i) for i in range(len(self.ids))]
         for d, pub, s in zip(self.ids, self._state_pubs, states):
-            pub.put(DroneState("world", d, self.frame, t, s.position, s.orientation, s.velocity,
+            pub.put(DroneState(WORLD, d, self.frame, t, s.position, s.orientation, s.velocity,
                                s.angular_velocity, self.links[d].failsafe is not None))
         if self.perception is not None:
             for msg in self.perception.observe(self.frame, t, states):

@@ -16,7 +16,7 @@ from scipy.spatial import cKDTree
 
 from common.config import MissionConfig
 from common.frames import yaw_of
-from common.messages import LidarScan, PersonSighting
+from common.messages import WORLD, LidarScan, PersonSighting
 from world.coverage import RESOLUTION_M, GroundCoverage, detector_every, write_npz
 from world.forest import Forest
 from world.physics import PERSON_SIZE, BodyState, Physics
@@ -80,7 +80,7 @@ class Perception:
             self.trunks_hit.update(np.atleast_1d(nearest).tolist())
         ranges = lidar_ranges(fractions, self.cfg.sensors, self.rng)
         self.records[self.ids[i]].scans += 1
-        return LidarScan("world", self.ids[i], frame, t, self.angle_min, self.angle_step,
+        return LidarScan(WORLD, self.ids[i], frame, t, self.angle_min, self.angle_step,
                          self.cfg.sensors.lidar_range_m, ranges.tobytes())
 
     def _sightings(self, i: int, frame: int, t: float, s: BodyState) -> list[PersonSighting]:
@@ -98,7 +98,7 @@ class Perception:
             if body == self.physics.person_bodies[k]:  # line of sight: the person comes first
                 offset = sighting_offset(pos, yaw, self.person_points[k], self.cfg.sensors,
                                          self.rng)
-                out.append(PersonSighting("world", self.ids[i], frame, t, offset))
+                out.append(PersonSighting(WORLD, self.ids[i], frame, t, offset))
         self.records[self.ids[i]].sightings += len(out)
         return out
 
