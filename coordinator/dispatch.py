@@ -25,8 +25,9 @@ from common.messages import (
     Task,
     TaskKind,
 )
-from coordinator.allocation import balanced_tours, bfs_multi_drones
-from coordinator.coverage import CellId, Coverage
+from coordinator.allocation import allocate
+from coordinator.balanced import balanced_tours
+from coordinator.coverage import Coverage
 from coordinator.rescue import Person, PersonStatus, merge_report, next_person
 
 log = logging.getLogger(__name__)
@@ -55,19 +56,6 @@ class Track:
     @property
     def remaining(self) -> list[int]:
         return self.tour[self.progress:] if self.kind is TaskKind.SCAN else []
-
-
-def allocate(allocator: str, cells: list[CellId], starts: dict[str, tuple[float, float]],
-             grid: tuple[int, int], cell_m: float) -> dict[str, list[CellId]]:
-    """Tours of ``cells`` for the drones in ``starts`` by the named allocator. The paper's BFS
-    covers the whole ``grid`` (columns, rows) from cell (0, 0); cells not in ``cells`` are
-    dropped from its tours."""
-    if allocator == "bfs":
-        wanted = set(cells)
-        tours = bfs_multi_drones(grid, len(starts))
-        return {d: [c for c in tours[f"Drone {i + 1}"] if c in wanted]
-                for i, d in enumerate(starts)}
-    return balanced_tours(cells, starts, cell_m)
 
 
 class Dispatcher:

@@ -10,13 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import linear_sum_assignment
 
-from coordinator.allocation import (
-    balanced_tours,
-    bfs_multi_drones,
-    makespan,
-    tour_cost,
-    tour_turns,
-)
+from coordinator.balanced import balanced_tours, makespan, tour_cost, tour_turns
+from coordinator.bfs import bfs_multi_drones
 
 
 @given(cols=st.integers(1, 15), rows=st.integers(1, 15), drones=st.integers(1, 6))
