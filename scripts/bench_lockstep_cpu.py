@@ -25,20 +25,20 @@ from collections import Counter
 from collections.abc import Callable
 from pathlib import Path
 
+from common.bus import Bus, BusConfig
+from common.bus_layout import Layout, free_port
+from common.cli import add_mission_arguments, mission_config_from_args
+from common.keys import Keys
+from common.layout import launch_positions
+from common.supervisor import Supervisor
+from scripts.bench_sim import BARE
+from scripts.mission import plan_children
+from world.forest import mission_forest, mission_rngs
+from world.node import WorldNode
+from world.perception import Perception
+from world.physics import Physics
+
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
-from common.bus import Bus, BusConfig  # noqa: E402
-from common.cli import add_mission_arguments, mission_config_from_args  # noqa: E402
-from common.keys import Keys  # noqa: E402
-from common.layout import launch_positions  # noqa: E402
-from scripts.bench_sim import BARE  # noqa: E402
-from scripts.launch import Layout, Supervisor, free_port, plan_children  # noqa: E402
-from world.forest import mission_forest, mission_rngs  # noqa: E402
-from world.node import WorldNode  # noqa: E402
-from world.perception import Perception  # noqa: E402
-from world.physics import Physics  # noqa: E402
-
 TICK = os.sysconf("SC_CLK_TCK")
 WARM_UP_S = 3.0  # sim s of take-off left out of the frame timings
 
@@ -86,7 +86,7 @@ def measure(n: int, sim_seconds: float, whole: bool = False) -> dict:
     add_mission_arguments(parser)
     cfg = mission_config_from_args(parser.parse_args(settings))  # as the agents build theirs
     phases: dict[str, list[float]] = {"publish": [], "wait": [], "physics": [], "frame": []}
-    sup = Supervisor(Path(tempfile.mkdtemp(prefix="bench-cpu-")))
+    sup = Supervisor(Path(tempfile.mkdtemp(prefix="bench-cpu-")), cwd=ROOT)
     bus_cfg = BusConfig(listen=(f"tcp/127.0.0.1:{port}",))
     try:
         with (Bus(bus_cfg, Keys(mission), "world") as bus,

@@ -24,17 +24,17 @@ from pathlib import Path
 
 import numpy as np
 
+from common.bus import Bus, BusConfig, BusMode
+from common.bus_layout import Layout, free_port
+from common.config import MissionConfig, load_config
+from common.control import Kinematics, PidState, Setpoint, control_step
+from common.keys import Keys
+from common.messages import DroneState, EventKind, WorldEvent
+from common.supervisor import Supervisor, tail
+from scripts.mission import plan_children
+from world.physics import Physics
+
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
-from common.bus import Bus, BusConfig, BusMode  # noqa: E402
-from common.config import MissionConfig, load_config  # noqa: E402
-from common.control import Kinematics, PidState, Setpoint, control_step  # noqa: E402
-from common.keys import Keys  # noqa: E402
-from common.messages import DroneState, EventKind, WorldEvent  # noqa: E402
-from scripts.launch import Layout, Supervisor, free_port, plan_children, tail  # noqa: E402
-from world.physics import Physics  # noqa: E402
-
 FRAME_S = 1 / 48
 
 
@@ -69,7 +69,7 @@ def lockstep(n: int, sim_seconds: float, layout: Layout, bare: bool = False
                 "--set", "flight.time_limit_s=1e5", *(BARE if bare else [])]
     cfg = load_config(None, {"name": mission, "drones": n})
     run_dir = Path(tempfile.mkdtemp(prefix="bench-sim-"))
-    sup = Supervisor(run_dir)
+    sup = Supervisor(run_dir, cwd=ROOT)
     states: queue.SimpleQueue[tuple[float, float]] = queue.SimpleQueue()
     silent: list[str] = []
     try:

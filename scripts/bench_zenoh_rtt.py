@@ -24,11 +24,8 @@ from pathlib import Path
 
 import zenoh
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
-from common.bus import BusConfig, zenoh_config  # noqa: E402
-from scripts.launch import free_port  # noqa: E402
+from common.bus import BusConfig, zenoh_config
+from common.bus_layout import free_port
 
 MODES = ("callback", "fifo")
 WARM_UP = 200

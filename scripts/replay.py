@@ -1,11 +1,11 @@
 """Replay a recorded mission onto the bus and make its figures again from what the bus carried.
 
-Run through ``scripts/replay.sh RUN_DIR``. Starts, as separate processes on loopback, a recorder
-(into ``--out``, by default ``RUN_DIR/replay``), the dashboard (unless ``--no-dashboard``) and
-the replayer, which feeds ``RUN_DIR/recording.mcap`` back at ``--speed`` under the mission name
-``<name>-replay``. When it is done, the new recording is read back: the ground coverage is made
-again from the replayed drone states (``replay_report.json``, next to the figures), to compare
-with the run's own ``report.json``.
+Run through ``scripts/replay.sh RUN_DIR`` (``python -m scripts.replay``). Starts, as separate
+processes on loopback, a recorder (into ``--out``, by default ``RUN_DIR/replay``), the dashboard
+(unless ``--no-dashboard``) and the replayer, which feeds ``RUN_DIR/recording.mcap`` back at
+``--speed`` under the mission name ``<name>-replay``. When it is done, the new recording is read
+back: the ground coverage is made again from the replayed drone states (``replay_report.json``,
+next to the figures), to compare with the run's own ``report.json``.
 """
 
 from __future__ import annotations
@@ -17,27 +17,25 @@ import sys
 from dataclasses import asdict, replace
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
-from common.files import write_json  # noqa: E402
-from common.keys import valid_name  # noqa: E402
-from common.process import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE  # noqa: E402
-from coordinator.recorder import READY, RECORDING  # noqa: E402
-from coordinator.recording import read_recording  # noqa: E402
-from scripts.analysis.figures import draw_coverage_time, draw_map_paths  # noqa: E402
-from scripts.analysis.mission_log import (  # noqa: E402
+from common.bus_layout import Layout, bus_args, free_port
+from common.files import write_json
+from common.keys import valid_name
+from common.process import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE
+from common.supervisor import GRACE_S, Child, Supervisor, tail
+from coordinator.recorder import READY, RECORDING
+from coordinator.recording import read_recording
+from scripts.analysis.figures import draw_coverage_time, draw_map_paths
+from scripts.analysis.mission_log import (
     MissionLog,
     mission_config,
     read_log,
     replay_coverage,
     replayed_coverage_figures,
 )
-from scripts.launch import Child, Layout, Supervisor, bus_args, free_port, tail  # noqa: E402
-from world.coverage import GroundCoverage  # noqa: E402
-from world.forest import Forest, mission_forest  # noqa: E402
+from world.coverage import GroundCoverage
+from world.forest import Forest, mission_forest
 
-GRACE_S = 5.0
+ROOT = Path(__file__).resolve().parent.parent
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
@@ -95,7 +93,7 @@ def main(argv: list[str] | None = None) -> int:
     ]
     print(f"replay: {len(recording.messages)} messages of mission {cfg.name!r} from {source} "
           f"as {name!r}, into {out}", flush=True)
-    sup = Supervisor(out)
+    sup = Supervisor(out, cwd=ROOT)
 
     def on_signal(_signum: int, _frame: object) -> None:
         raise KeyboardInterrupt

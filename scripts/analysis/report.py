@@ -1,0 +1,138 @@
+"""The mission report of a run directory: ``report.json``, the figures and ``summary.md``.
+
+The launcher writes them when a mission ends (``write_report``, then
+``write_figures_and_summary``; ``write_aborted_report`` for one cut short). Run by itself on a
+finished run directory it writes them again from the files there, keeping the wall time of
+the ``report.json`` it replaces (an aborted report stays an aborted one):
+
+    python -m scripts.analysis.report RUN_DIR
+
+Exit status: 0 written; 1 the run lacks a file the evaluation needs; 2 not a run directory.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from common.files import write_json
+from common.messages import MissionPhase
+from common.process import EXIT_FAILED, EXIT_OK, EXIT_USAGE
+from coordinator.recorder import RECORDING
+from coordinator.recording import read_recording
+from scripts.analysis.evaluation import evaluate_run
+from scripts.analysis.figures import write_figures
+from scripts.analysis.mission_log import read_log
+from scripts.analysis.summary import write_summary
+
+REPORT = "report.json"
+NEEDED = ("ground_truth.json", "world_results.json", "coordinator_results.json", "map.npz")
+TIMING = ("wall_time_s", "real_time_factor")  # what the run directory's files do not hold
+
+
+def write_aborted_report(run_dir: Path, reason: str, wall_s: float,
+                         who: str = "launcher") -> dict[str, Any]:
+    """``report.json`` of a mission cut short: the outcome, why, and how far it got as the
+    recording shows it (the world's ground truth files may be missing)."""
+    report: dict[str, Any] = {"outcome": MissionPhase.ABORTED.value, "reason": reason,
+                              "wall_time_s": round(wall_s, 2)}
+    recording = run_dir / RECORDING
+    if recording.exists():
+        log = read_log(read_recording(recording))
+        if log.status is not None:
+            st = log.status
+            report.update(sim_time_s=round(st.sim_time, 3), phase_reached=st.phase,
+                          coverage={"cells_total": st.cells_total,
+                                    "cells_scanned": st.cells_scanned,
+                                    "cells_unreachable": st.cells_unreachable},
+                          persons_found=st.persons_found, persons_served=st.persons_served)
+        report["events"] = [{"sim_time_s": round(e.sim_time, 3), "kind": e.kind,
+                             "drone": e.drone_id, "detail": e.detail} for e in log.events]
+    write_json(run_dir / REPORT, report)
+    print(f"{who}: mission aborted: {reason}; report in {run_dir / REPORT}",
+          file=sys.stderr, flush=True)
+    return report
+
+
+def write_figures_and_summary(run_dir: Path, report: dict[str, Any],
+                              who: str = "launcher") -> None:
+    """The run's PNG figures and ``summary.md`` (see ``scripts.analysis.figures``)."""
+    figures = write_figures(run_dir, report)
+    summary = write_summary(run_dir, report, figures)
+    print(f"{who}: {len(figures)} figures and {summary}", flush=True)
+
+
+def write_report(run_dir: Path, wall_s: float | None, who: str = "launcher",
+                 timing: dict[str, Any] | None = None) -> dict[str, Any] | None:
+    """Judge the run against the ground truth; write ``report.json`` (None, said on standard
+    error, when a file the evaluation needs is missing). ``timing`` replaces the report's
+    wall time and real-time factor by those of an earlier report of the same run."""
+    try:
+        report = evaluate_run(run_dir, wall_s)
+    except FileNotFoundError as exc:
+        print(f"{who}: no evaluation: {exc.filename} is missing", file=sys.stderr)
+        return None
+    for key, value in (timing or {}).items():
+        if key in report:
+            report[key] = value
+    write_json(run_dir / REPORT, report)
+    m = report["map"]
+    line = (f"{who}: map recall {m['recall']:.3f}, precision {m['precision']:.3f}, "
+            f"collisions {report['collisions']}")
+    if "coverage" in report:
+        c = report["coverage"]
+        line += f", coverage {100 * c['area_fraction']:.1f} % of the reachable area in " \
+                f"{report['coverage_time_s']} s sim"
+        if "real_time_factor" in report:
+            line += f" ({report['real_time_factor']:.1f}x real time)"
+    print(f"{line}; report in {run_dir / REPORT}")
+    return report
+
+
+def _previous(run_dir: Path) -> dict[str, Any]:
+    """The run's current ``report.json`` ({} when there is none or it does not parse)."""
+    try:
+        old = json.loads((run_dir / REPORT).read_text())
+    except (OSError, ValueError):
+        return {}
+    return old if isinstance(old, dict) else {}
+
+
+def rewrite(run_dir: Path) -> int:
+    """Write the report, figures and summary of a finished run again; the exit status."""
+    old = _previous(run_dir)
+    if old.get("outcome") == MissionPhase.ABORTED.value:
+        write_aborted_report(run_dir, str(old.get("reason", "")),
+                             float(old.get("wall_time_s", 0.0)), who="report")
+        return EXIT_OK
+    wall = old.get("wall_time_s")
+    report = write_report(run_dir, float(wall) if isinstance(wall, int | float) else None,
+                          who="report", timing={k: old[k] for k in TIMING if k in old})
+    if report is None:
+        return EXIT_FAILED
+    write_figures_and_summary(run_dir, report, who="report")
+    return EXIT_OK
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m scripts.analysis.report",
+                                     description=__doc__.split("\n\n")[0])
+    parser.add_argument("run_dir", type=Path, help="a finished run directory")
+    args = parser.parse_args(argv)
+    run_dir: Path = args.run_dir
+    if not run_dir.is_dir():
+        print(f"report: error: {run_dir}: no such directory", file=sys.stderr)
+        return EXIT_USAGE
+    missing = [name for name in NEEDED if not (run_dir / name).is_file()]
+    if missing:
+        print(f"report: error: {run_dir} is not a finished run directory: no "
+              f"{', '.join(missing)}", file=sys.stderr)
+        return EXIT_USAGE
+    return rewrite(run_dir)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
