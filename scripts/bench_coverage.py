@@ -86,7 +86,6 @@ def figures(rows: list[dict], summary: list[dict], out: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    sys.path.insert(0, str(ROOT))
     from scripts.plot_run import fig1
 
     fig, ax = plt.subplots(figsize=(6, 4))
@@ -118,7 +117,6 @@ def figures(rows: list[dict], summary: list[dict], out: Path) -> None:
 
 def allocation_times(drones: list[int], repeats: int = 5) -> None:
     """CPU time [ms] of one allocation of the default grid, best of ``repeats``."""
-    sys.path.insert(0, str(ROOT))
     from coordinator.dispatch import allocate
 
     cells = [(c, r) for c in range(10) for r in range(10)]

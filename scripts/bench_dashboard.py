@@ -30,12 +30,9 @@ from pathlib import Path
 import numpy as np
 from rich.console import Console
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
-from common.config import MissionConfig, load_config  # noqa: E402
-from common.grid import Cell  # noqa: E402
-from common.messages import (  # noqa: E402
+from common.config import MissionConfig, load_config
+from common.grid import Cell
+from common.messages import (
     AgentStatus,
     DroneState,
     MapUpdate,
@@ -43,8 +40,8 @@ from common.messages import (  # noqa: E402
     MissionStatus,
     WorldEvent,
 )
-from coordinator.dashboard.state import DashboardState  # noqa: E402
-from coordinator.dashboard.view import render  # noqa: E402
+from coordinator.dashboard.state import DashboardState
+from coordinator.dashboard.view import render
 
 FRAME_HZ = 48
 STATUS_HZ = 2

@@ -33,14 +33,13 @@ import time
 from datetime import datetime
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+from common.codec import DecodeError, decode
+from common.keys import Keys
+from common.messages import MissionEvent
+from coordinator.recording import read_recording
+from scripts.bench_hostile import targets
 
-from common.codec import DecodeError, decode  # noqa: E402
-from common.keys import Keys  # noqa: E402
-from common.messages import MissionEvent  # noqa: E402
-from coordinator.recording import read_recording  # noqa: E402
-from scripts.bench_hostile import targets  # noqa: E402
+ROOT = Path(__file__).resolve().parent.parent
 
 RUNS = Path("/tmp/bench_faults")
 FAULTS = ("scout_kill", "scout_stall", "rescue_kill", "coordinator_kill", "world_kill",

@@ -35,15 +35,12 @@ from typing import Any
 import msgpack
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
-from common.bus import Bus, BusMode, add_bus_arguments, bus_config_from_args  # noqa: E402
-from common.codec import MAX_ITEMS, MAX_PAYLOAD, MAX_STR, DecodeError, decode, encode  # noqa: E402
-from common.config import MissionConfig, load_config  # noqa: E402
-from common.grid import GridGeometry  # noqa: E402
-from common.keys import Keys  # noqa: E402
-from common.messages import (  # noqa: E402
+from common.bus import Bus, BusMode, add_bus_arguments, bus_config_from_args
+from common.codec import MAX_ITEMS, MAX_PAYLOAD, MAX_STR, DecodeError, decode, encode
+from common.config import MissionConfig, load_config
+from common.grid import GridGeometry
+from common.keys import Keys
+from common.messages import (
     COORDINATOR,
     MAX_WAYPOINTS,
     WORLD,

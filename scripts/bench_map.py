@@ -1,6 +1,9 @@
 """Benchmark the forest, the sensors and the shared map.
 
-    scripts/bench_map.py [--seconds 5] [--json OUT]
+    .venv/bin/python -m scripts.bench_map [--seconds 5] [--json OUT]
+
+(as a module from the repository root: its in-process mission is the tests' own,
+``tests/integration/harness.py``)
 
 - physics steps per second (240 Hz steps, rotor forces applied, drones hovering among the
   trunks) for the default forest with 3 drones and for 100 m x 100 m, 2,200 trees, 10 drones;
@@ -23,23 +26,20 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
-from common.bus import Bus, BusConfig  # noqa: E402
-from common.codec import encode  # noqa: E402
-from common.config import MissionConfig, load_config  # noqa: E402
-from common.frames import beam_ends, heading_to_world  # noqa: E402
-from common.grid import GridGeometry  # noqa: E402
-from common.keys import Keys  # noqa: E402
-from common.layout import BASE_XY, launch_positions  # noqa: E402
-from common.messages import ObstacleReport  # noqa: E402
-from coordinator.mapping import OccupancyGrid, trace_beams  # noqa: E402
-from scripts.analysis.evaluation import map_quality  # noqa: E402
-from tests.integration.harness import fly_agents  # noqa: E402
-from world.forest import generate_forest  # noqa: E402
-from world.perception import Perception  # noqa: E402
-from world.physics import Physics  # noqa: E402
+from common.bus import Bus, BusConfig
+from common.codec import encode
+from common.config import MissionConfig, load_config
+from common.frames import beam_ends, heading_to_world
+from common.grid import GridGeometry
+from common.keys import Keys
+from common.layout import BASE_XY, launch_positions
+from common.messages import ObstacleReport
+from coordinator.mapping import OccupancyGrid, trace_beams
+from scripts.analysis.evaluation import map_quality
+from tests.integration.harness import fly_agents
+from world.forest import generate_forest
+from world.perception import Perception
+from world.physics import Physics
 
 
 def forest_of(cfg: MissionConfig):

@@ -13,13 +13,10 @@ import argparse
 import math
 import sys
 import timeit
-from pathlib import Path
 
 import networkx as nx
 import numpy as np
 from scipy.spatial import cKDTree
-
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from agents.planning import Tree
 

@@ -25,14 +25,13 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+from agents.planning import plan
+from common.config import ForestConfig, load_config
+from common.grid import GridGeometry
+from common.occupancy import BlockedGrid, blocked_from_circles
+from world.forest import generate_forest
 
-from agents.planning import plan  # noqa: E402
-from common.config import ForestConfig, load_config  # noqa: E402
-from common.grid import GridGeometry  # noqa: E402
-from common.occupancy import BlockedGrid, blocked_from_circles  # noqa: E402
-from world.forest import generate_forest  # noqa: E402
+ROOT = Path(__file__).resolve().parent.parent
 
 DEFAULT_PROBLEMS = ROOT.parent / "shared" / "benchmarks" / "planning" / "forest_problems.json"
 VALIDITY_STEP_M = 0.01

@@ -20,14 +20,10 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
-from coordinator.recording import RecordingWriter, read_recording  # noqa: E402
+from coordinator.recording import RecordingWriter, read_recording
 
 CHILD = """
-import sys, time
-sys.path.insert(0, {root!r})
+import time
 from pathlib import Path
 payload = bytes(200)
 if {ours!r}:
@@ -51,8 +47,8 @@ time.sleep(60)
 def killed_writer(ours: bool, n: int, folder: Path) -> int:
     """Messages readable after the writer of ``n`` messages was SIGKILLed."""
     path = folder / ("ours.mcap" if ours else "default.mcap")
-    proc = subprocess.Popen([sys.executable, "-c", CHILD.format(root=str(ROOT), ours=ours,
-                                                                path=str(path), n=n)],
+    proc = subprocess.Popen([sys.executable, "-c", CHILD.format(ours=ours, path=str(path),
+                                                                n=n)],
                             stdout=subprocess.PIPE, text=True)
     proc.stdout.readline()  # type: ignore[union-attr]
     os.kill(proc.pid, signal.SIGKILL)

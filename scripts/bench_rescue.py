@@ -26,13 +26,12 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+from agents.shortest import path_length, shortest_path
+from common.grid import GridGeometry
+from common.occupancy import blocked_from_circles
+from scripts.analysis.evaluation import evaluate_run
 
-from agents.shortest import path_length, shortest_path  # noqa: E402
-from common.grid import GridGeometry  # noqa: E402
-from common.occupancy import blocked_from_circles  # noqa: E402
-from scripts.analysis.evaluation import evaluate_run  # noqa: E402
+ROOT = Path(__file__).resolve().parent.parent
 
 PROBLEMS = ROOT.parent / "shared" / "benchmarks" / "planning" / "forest_problems.json"
 RUNS = Path("/tmp/bench_rescue")

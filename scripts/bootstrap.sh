@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Sourced by the entry scripts: make sure .venv exists and holds the project (with EXTRAS), then
-# put it first on PATH. Reinstalls only when pyproject.toml changed since the last install.
+# put it first on PATH. Reinstalls only when pyproject.toml changed since the last install. The
+# editable install makes every package of the project (scripts/ too) importable from anywhere.
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 VENV="$ROOT/.venv"
@@ -25,4 +26,3 @@ if [ ! -f "$stamp" ] && ! { [ -z "$EXTRAS" ] && compgen -G "$VENV/.installed-$ha
     touch "$stamp"
 fi
 export PATH="$VENV/bin:$PATH"
-export PYTHONPATH="$ROOT${PYTHONPATH:+:$PYTHONPATH}"

@@ -15,8 +15,6 @@ import json
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
 from scripts.analysis.evaluation import evaluate_run
 from scripts.analysis.figures import load_run, map_paths_figure, write_figures
 from scripts.analysis.summary import write_summary
