@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import typing
 
 import msgpack
 import numpy as np
@@ -95,18 +96,30 @@ json_like = st.recursive(
     max_leaves=20)
 
 
-@given(msg=any_message, field=st.data(), junk=json_like)
-def test_a_field_of_the_wrong_type_or_value_is_rejected(msg: object, field: st.DataObject,
-                                                         junk: object) -> None:
+def accepted_kinds(hint: object) -> set[type]:
+    """The Python types a value of a field typed ``hint`` may have on the wire (a sequence as
+    a tuple); a value of any other type is the wrong type for the field."""
+    if hint is float:
+        return {int, float}
+    if hint in (int, bool, str, bytes):
+        return {hint}  # type: ignore[arg-type]
+    if typing.get_origin(hint) is tuple:
+        return {tuple}
+    args = typing.get_args(hint)
+    if type(None) in args:
+        return {type(None)}.union(*(accepted_kinds(a) for a in args if a is not type(None)))
+    raise AssertionError(f"no kinds known for {hint!r}")
+
+
+@given(msg=any_message, data=st.data())
+def test_a_field_of_the_wrong_type_is_rejected(msg: object, data: st.DataObject) -> None:
     body = msgpack.unpackb(encode(msg))
-    name = field.draw(st.sampled_from(sorted(k for k in body if k != "schema")))
-    body[name] = junk
-    try:
-        again = decode(type(msg), msgpack.packb(body))
-    except DecodeError:
-        return
-    # accepted only if the junk happened to be a valid value for that field
-    assert getattr(again, name) is not None
+    name = data.draw(st.sampled_from(sorted(k for k in body if k != "schema")))
+    kinds = accepted_kinds(typing.get_type_hints(type(msg))[name])
+    wrong = json_like.filter(lambda v: (tuple if type(v) is list else type(v)) not in kinds)
+    body[name] = data.draw(wrong, label="junk")
+    with pytest.raises(DecodeError, match=rf"{type(msg).__name__}\.{name}: expected"):
+        decode(type(msg), msgpack.packb(body))
 
 
 @given(msg=st.one_of(MESSAGES[DroneState], MESSAGES[AgentStatus]),
