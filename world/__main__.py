@@ -9,6 +9,7 @@ from pathlib import Path
 
 from common.bus import Bus, BusConfig, add_bus_arguments, bus_config_from_args
 from common.cli import ConfigError, add_mission_arguments, start_process
+from common.clock import WALL_CLOCK, Clock
 from common.config import MissionConfig
 from common.keys import Keys
 from common.layout import launch_positions
@@ -21,7 +22,7 @@ from world.physics import Physics
 
 
 def run(cfg: MissionConfig, bus_cfg: BusConfig, stop: threading.Event, gui: bool = False,
-        run_dir: Path | None = None) -> int:
+        run_dir: Path | None = None, clock: Clock = WALL_CLOCK) -> int:
     forest = mission_forest(cfg)
     sensor_rng = mission_rngs(cfg.seed)[1]
     if run_dir is not None:
@@ -31,7 +32,8 @@ def run(cfg: MissionConfig, bus_cfg: BusConfig, stop: threading.Event, gui: bool
           Physics(cfg.drone, cfg.sim.physics_hz, launch_positions(cfg), gui=gui) as physics):
         physics.add_forest(forest.trees, forest.tree_height_m, forest.persons)
         perception = Perception(cfg, physics, forest, list(cfg.all_drone_ids), sensor_rng)
-        WorldNode(cfg, bus, physics, cfg.all_drone_ids, perception, run_dir).run(stop)
+        WorldNode(cfg, bus, physics, cfg.all_drone_ids, perception, run_dir,
+                  clock=clock).run(stop)
     return EXIT_OK
 
 
@@ -48,7 +50,8 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_USAGE
     cfg, stop = started
     try:
-        return run(cfg, bus_config_from_args(args), stop, gui=args.gui, run_dir=args.run_dir)
+        return run(cfg, bus_config_from_args(args), stop, gui=args.gui, run_dir=args.run_dir,
+                   clock=WALL_CLOCK)
     except ConfigError as exc:  # e.g. a forest too dense to generate
         print(f"{WORLD}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE

@@ -17,7 +17,6 @@ import contextlib
 import logging
 import queue
 import threading
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from common.bus import Bus
+from common.clock import WALL_CLOCK, Clock
 from common.config import MissionConfig
 from common.control import Kinematics
 from common.files import write_json
@@ -41,6 +41,7 @@ from common.messages import (
     RotorCommand,
     WorldEvent,
 )
+from world.checks import command_fault, command_late, drop_fault, status_fault
 from world.failsafe import Failsafe, failsafe_step, on_ground
 from world.perception import Perception
 from world.physics import BodyState, Physics
@@ -48,8 +49,6 @@ from world.physics import BodyState, Physics
 log = logging.getLogger(__name__)
 
 DROP_BELOW_M = 0.1  # a package is released this far under the drone's centre
-DROP_EVERY_S = 2.0  # at most one package per drone this often
-DROP_LATE_S = 1.0  # a release asked for at a frame older than this is stale
 LANDED_SPEED_MPS = 0.05  # a package slower than this, resting, has landed
 
 
@@ -88,8 +87,9 @@ class WorldNode:
 
     def __init__(self, cfg: MissionConfig, bus: Bus, physics: Physics,
                  drone_ids: Sequence[str], perception: Perception | None = None,
-                 run_dir: Path | None = None) -> None:
+                 run_dir: Path | None = None, *, clock: Clock = WALL_CLOCK) -> None:
         self.cfg = cfg
+        self.clock = clock  # wall time: the bounds on waiting for agents, real-time pacing
         self.perception = perception
         self.run_dir = run_dir
         self.bus = bus
@@ -142,10 +142,9 @@ class WorldNode:
             return None
         if item[0] == "mission":
             status: MissionStatus = item[1]
-            if status.sim_time > self.sim_time + self.frame_dt:  # its clock follows ours
-                self.bus.reject("mission", self.bus.keys.mission_status,
-                                f"sim time {status.sim_time} is in the future (now "
-                                f"{self.sim_time})")
+            fault = status_fault(status, self.frame, self.frame_dt)
+            if fault is not None:
+                self.bus.reject("mission", self.bus.keys.mission_status, fault)
                 return None
             if MissionPhase(status.phase).final and not self.mission_over:
                 self.mission_over = f"mission {status.phase}: {status.detail}"
@@ -153,42 +152,27 @@ class WorldNode:
             return None
         cmd: RotorCommand = item[1]
         link = self.links.get(cmd.sender)
-        if link is None:
-            self.bus.reject("cmd", self.bus.keys.drone_cmd(cmd.sender),
-                            "no such drone in this world")
+        fault = command_fault(cmd, None if link is None else link.cmd_frame, self.frame)
+        if fault is not None:
+            self.bus.reject("cmd", self.bus.keys.drone_cmd(cmd.sender), fault)
             return None
-        if cmd.frame > self.frame:
-            self.bus.reject("cmd", self.bus.keys.drone_cmd(cmd.sender),
-                            f"frame {cmd.frame} is in the future (now {self.frame})")
-            return None
-        if cmd.frame <= link.cmd_frame:
-            self.bus.reject("cmd", self.bus.keys.drone_cmd(cmd.sender),
-                            f"frame {cmd.frame} already answered")
-            return None
-        if not link.responsive:
+        assert link is not None  # command_fault refuses a drone this world does not have
+        if not link.responsive:  # even if too late to fly: it is answering again
             link.responsive = True
             self.event(EventKind.AGENT_BACK, cmd.sender, f"answered frame {cmd.frame}")
-        current = cmd.frame == self.frame if self.cfg.sim.lockstep else cmd.frame > link.cmd_frame
-        if current:
-            link.rpm = np.asarray(cmd.rpm, float)
-            link.cmd_frame, link.fresh = cmd.frame, True
-            return cmd.sender
-        self.bus.reject("cmd", self.bus.keys.drone_cmd(cmd.sender),
-                        f"frame {cmd.frame} is past (now {self.frame})")
-        return None
+        late = command_late(cmd, link.cmd_frame, self.frame, self.cfg.sim.lockstep)
+        if late is not None:
+            self.bus.reject("cmd", self.bus.keys.drone_cmd(cmd.sender), late)
+            return None
+        link.rpm = np.asarray(cmd.rpm, float)
+        link.cmd_frame, link.fresh = cmd.frame, True
+        return cmd.sender
 
     def _drop(self, msg: PackageDrop) -> None:
-        key = self.bus.keys.drone_drop(msg.sender)
-        if msg.sender not in self.index:
-            self.bus.reject("drop", key, "no such drone in this world")
-            return
-        if not 0 <= self.frame - msg.frame <= DROP_LATE_S / self.frame_dt:
-            self.bus.reject("drop", key, f"frame {msg.frame} is not recent (now {self.frame})")
-            return
         last = max((k.dropped_at for k in self.packages if k.drone == msg.sender), default=None)
-        if last is not None and self.sim_time - last < DROP_EVERY_S:
-            self.bus.reject("drop", key, f"a package already dropped {self.sim_time - last:.1f} s "
-                                         "ago")
+        fault = drop_fault(msg, msg.sender in self.index, self.frame, self.frame_dt, last)
+        if fault is not None:
+            self.bus.reject("drop", self.bus.keys.drone_drop(msg.sender), fault)
             return
         s = self.physics.state(self.index[msg.sender])
         where = (s.position[0], s.position[1], s.position[2] - DROP_BELOW_M)
@@ -210,9 +194,9 @@ class WorldNode:
 
     def wait_for_agents(self, stop: threading.Event) -> bool:
         """Wait (wall clock, ``sim.startup_timeout_s``) until every drone's agent is present."""
-        deadline = time.monotonic() + self.cfg.sim.startup_timeout_s
+        deadline = self.clock() + self.cfg.sim.startup_timeout_s
         while not all(link.present for link in self.links.values()):
-            remaining = deadline - time.monotonic()
+            remaining = deadline - self.clock()
             if remaining <= 0 or stop.is_set():
                 missing = [d for d, link in self.links.items() if not link.present]
                 log.warning("starting without agents %s", missing)
@@ -236,9 +220,9 @@ class WorldNode:
         """Lockstep: take commands until every awaited agent answered this frame, or timeout."""
         waiting = {d for d, link in self.links.items()
                    if link.present and link.responsive and not link.fresh}
-        deadline = time.monotonic() + self.cfg.sim.cmd_timeout_s
+        deadline = self.clock() + self.cfg.sim.cmd_timeout_s
         while waiting:
-            remaining = deadline - time.monotonic()
+            remaining = deadline - self.clock()
             if remaining <= 0:
                 break
             try:
@@ -309,13 +293,13 @@ class WorldNode:
         self.wait_for_agents(stop)
         self.event(EventKind.STARTED, detail=f"{len(self.ids)} drones, "
                    f"{'lockstep' if self.cfg.sim.lockstep else 'real time'}")
-        wall0 = time.monotonic()
+        wall0 = self.clock()
         factor = self.cfg.sim.realtime_factor
         while (not stop.is_set() and self.sim_time < self.cfg.sim.max_sim_time_s
                and not self.mission_over):
             self.step()
             if not self.cfg.sim.lockstep:
-                ahead = wall0 + self.sim_time / factor - time.monotonic()
+                ahead = wall0 + self.sim_time / factor - self.clock()
                 if ahead > 0:
                     stop.wait(ahead)
         self.event(EventKind.STOPPED, detail=f"at {self.sim_time:.2f} s sim time")

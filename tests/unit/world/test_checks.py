@@ -1,0 +1,81 @@
+"""What the world takes from the bus: rotor commands, package drops, mission statuses."""
+
+from __future__ import annotations
+
+import pytest
+
+from common.messages import COORDINATOR, MissionPhase, MissionStatus, PackageDrop, RotorCommand
+from world.checks import (
+    DROP_EVERY_S,
+    DROP_LATE_S,
+    command_fault,
+    command_late,
+    drop_fault,
+    status_fault,
+)
+
+DT = 1 / 48  # one control frame [sim s]
+
+
+def cmd(frame: int) -> RotorCommand:
+    return RotorCommand("d1", frame, (1.0, 1.0, 1.0, 1.0))
+
+
+def status(sim_time: float) -> MissionStatus:
+    return MissionStatus(COORDINATOR, sim_time, MissionPhase.SCANNING.value, 0, 0, 0, "", b"",
+                         (), (), 0, 0)
+
+
+@pytest.mark.parametrize(("frame", "answered", "reason"), [
+    (10, None, "no such drone in this world"),
+    (11, 5, "frame 11 is in the future (now 10)"),
+    (5, 5, "frame 5 already answered"),
+    (3, 5, "frame 3 already answered"),
+])
+def test_a_command_for_no_drone_the_future_or_an_answered_frame_is_refused(
+        frame: int, answered: int | None, reason: str) -> None:
+    assert command_fault(cmd(frame), answered, 10) == reason
+
+
+@pytest.mark.parametrize(("frame", "answered"), [(10, 9), (10, -1), (6, 5), (0, -1)])
+def test_a_command_newer_than_the_last_answer_and_not_ahead_is_taken(frame: int,
+                                                                      answered: int) -> None:
+    assert command_fault(cmd(frame), answered, 10) is None
+
+
+def test_lockstep_flies_only_an_answer_to_this_frame() -> None:
+    assert command_late(cmd(10), 5, 10, lockstep=True) is None
+    assert command_late(cmd(9), 5, 10, lockstep=True) == "frame 9 is past (now 10)"
+
+
+def test_real_time_flies_any_answer_newer_than_the_last() -> None:
+    assert command_late(cmd(9), 5, 10, lockstep=False) is None
+    assert command_late(cmd(10), 9, 10, lockstep=False) is None
+    assert command_late(cmd(5), 5, 10, lockstep=False) == "frame 5 is past (now 10)"
+
+
+def test_a_drop_is_taken_from_a_known_drone_asked_for_lately_and_not_too_often() -> None:
+    frame = 480  # 10 s
+    assert drop_fault(PackageDrop("d1", frame), True, frame, DT, None) is None
+    late = frame - round(DROP_LATE_S / DT)
+    assert drop_fault(PackageDrop("d1", late), True, frame, DT, None) is None
+    assert drop_fault(PackageDrop("d1", frame), True, frame, DT, 10.0 - DROP_EVERY_S) is None
+
+
+@pytest.mark.parametrize(("known", "asked", "last", "reason"), [
+    (False, 480, None, "no such drone in this world"),
+    (True, 481, None, "frame 481 is not recent (now 480)"),
+    (True, 480 - round(DROP_LATE_S / DT) - 1, None, "frame 431 is not recent (now 480)"),
+    (True, 480, 9.0, "a package already dropped 1.0 s ago"),
+])
+def test_a_drop_from_no_drone_out_of_time_or_too_soon_is_refused(
+        known: bool, asked: int, last: float | None, reason: str) -> None:
+    assert drop_fault(PackageDrop("d1", asked), known, 480, DT, last) == reason
+
+
+def test_a_status_may_be_stamped_up_to_one_frame_ahead_of_the_world() -> None:
+    now = 480 * DT
+    assert status_fault(status(0.0), 480, DT) is None
+    assert status_fault(status(now + DT), 480, DT) is None
+    assert status_fault(status(now + 2 * DT), 480, DT) == (
+        f"sim time {now + 2 * DT} is in the future (now {now})")

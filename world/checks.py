@@ -1,0 +1,58 @@
+"""What the world takes from the bus: pure checks of rotor commands, package drops and mission
+statuses against the world's own frame. Each returns why the message is refused (the reason the
+node logs as it drops it), or None when it is taken. The codec has already validated each
+message on its own; these judge it against the world's state.
+
+``frame`` is the world's current control frame and ``frame_dt`` [sim s] the length of one, so
+the world's sim time is ``frame * frame_dt``.
+"""
+
+from __future__ import annotations
+
+from common.messages import MissionStatus, PackageDrop, RotorCommand
+
+DROP_EVERY_S = 2.0  # at most one package per drone this often
+DROP_LATE_S = 1.0  # a release asked for at a frame older than this is stale
+
+
+def command_fault(cmd: RotorCommand, answered: int | None, frame: int) -> str | None:
+    """Why ``cmd`` is refused before it reaches its drone: ``answered`` is the newest frame its
+    agent answered so far (-1 before any; None when the world has no such drone)."""
+    if answered is None:
+        return "no such drone in this world"
+    if cmd.frame > frame:
+        return f"frame {cmd.frame} is in the future (now {frame})"
+    if cmd.frame <= answered:
+        return f"frame {cmd.frame} already answered"
+    return None
+
+
+def command_late(cmd: RotorCommand, answered: int, frame: int, lockstep: bool) -> str | None:
+    """Why ``cmd``, which passed ``command_fault``, comes too late to fly: lockstep takes only an
+    answer to this frame, real time any answer newer than ``answered``."""
+    current = cmd.frame == frame if lockstep else cmd.frame > answered
+    return None if current else f"frame {cmd.frame} is past (now {frame})"
+
+
+def drop_fault(msg: PackageDrop, known: bool, frame: int, frame_dt: float,
+               last_drop: float | None) -> str | None:
+    """Why a package release is refused: its drone is not ``known`` to this world, it was asked
+    for more than ``DROP_LATE_S`` ago (or ahead of this frame), or the drone's last package
+    was released at ``last_drop`` [sim s] (None: never) less than ``DROP_EVERY_S`` ago."""
+    if not known:
+        return "no such drone in this world"
+    if not 0 <= frame - msg.frame <= DROP_LATE_S / frame_dt:
+        return f"frame {msg.frame} is not recent (now {frame})"
+    now = frame * frame_dt
+    if last_drop is not None and now - last_drop < DROP_EVERY_S:
+        return f"a package already dropped {now - last_drop:.1f} s ago"
+    return None
+
+
+def status_fault(status: MissionStatus, frame: int, frame_dt: float) -> str | None:
+    """Why a mission status is refused: the coordinator's clock follows the world's, so a status
+    stamped beyond the next frame is from the future."""
+    now = frame * frame_dt
+    if status.sim_time > now + frame_dt:
+        return f"sim time {status.sim_time} is in the future (now {now})"
+    return None
