@@ -11,7 +11,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import networkx as nx
 import numpy as np
 from scipy import ndimage
 
@@ -32,6 +31,7 @@ class Coverage:
     scanned_by: dict[int, str] = field(default_factory=dict)
     scanned_at: dict[int, float] = field(default_factory=dict)  # sim time [s]
     moved: dict[int, tuple[float, float]] = field(default_factory=dict)  # cell -> waypoint
+    version: int = field(default=0, init=False, compare=False)  # grows with every change
 
     def __post_init__(self) -> None:
         self.status = np.full(self.geometry.size, CellStatus.PENDING, np.uint8)
@@ -83,6 +83,7 @@ class Coverage:
         self.status[flat] = CellStatus.SCANNED
         self.reasons.pop(flat, None)
         self.scanned_by[flat], self.scanned_at[flat] = drone, t
+        self.version += 1
         return True
 
     def mark_unreachable(self, flat: int, reason: str) -> bool:
@@ -91,13 +92,8 @@ class Coverage:
             return False
         self.status[flat] = CellStatus.UNREACHABLE
         self.reasons[flat] = reason
+        self.version += 1
         return True
-
-    def graph(self) -> nx.Graph:
-        """The 4-neighbour graph of the cells not found unreachable (node: (column, row))."""
-        g = nx.grid_2d_graph(self.geometry.nx, self.geometry.ny)
-        g.remove_nodes_from(self.cell_id(f) for f in self.reasons)
-        return g
 
     def judge_reachability(self, fine: GridGeometry, blocked: np.ndarray,
                            base_xy: tuple[float, float]) -> tuple[list[tuple[int, str]], list[int]]:
@@ -118,6 +114,7 @@ class Coverage:
                 continue  # a trunk near the waypoint: the drone steps aside by itself
             best = pts[int(np.argmin(np.hypot(*(pts - self.centres([f])[0]).T)))]
             self.moved[f] = (float(best[0]), float(best[1]))
+            self.version += 1
             moved.append(f)
         return marked, moved
 
@@ -167,8 +164,3 @@ def reachable_ground(cells: GridGeometry, fine: GridGeometry, blocked: np.ndarra
     return out, JoinedGround(fine, labels == base_label,
                              {f: g for f, g in enumerate(grouped) if len(g)})
 
-
-def unreachable_cells(cells: GridGeometry, fine: GridGeometry, blocked: np.ndarray,
-                      base_xy: tuple[float, float]) -> dict[int, str]:
-    """The verdicts of ``reachable_ground`` alone."""
-    return reachable_ground(cells, fine, blocked, base_xy)[0]

@@ -6,17 +6,21 @@ the mission's phase.
 Every drone gets its whole tour ahead of time (so it flies through its cells without stopping),
 at an altitude of its own (``MissionConfig.altitude``). A task's ``assignment`` number grows
 with every new task of a drone; a status about an older assignment moves nothing.
+
+``Dispatcher.version`` grows with every change of what it holds (tasks, tracks, persons, phase,
+coverage), so that the coordinator's journal logs the mission only when it changed.
 """
 
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, field
 
 import numpy as np
 
 from common.config import MissionConfig
+from common.grid import CellStatus
 from common.messages import (
+    COORDINATOR,
     AgentStatus,
     MissionEvent,
     MissionEventKind,
@@ -29,33 +33,10 @@ from coordinator.allocation import allocate
 from coordinator.balanced import balanced_tours
 from coordinator.coverage import Coverage
 from coordinator.rescue import Person, PersonStatus, merge_report, next_person
+from coordinator.tracks import Track
 
 log = logging.getLogger(__name__)
 RESEND_S = 1.0  # sim s without an acknowledging status before a task is sent again
-
-
-@dataclass
-class Track:
-    """What the coordinator knows of one scout."""
-
-    drone_id: str
-    altitude: float  # m
-    home: tuple[float, float]  # m; world: where it took off, where it lands
-    assignment: int = 0
-    kind: TaskKind | None = None
-    tour: list[int] = field(default_factory=list)  # flat cells of the current scan task
-    progress: int = 0  # waypoints of the current task behind the drone
-    sent_at: float = -1e9  # sim time [s] the current task was last sent
-    acknowledged: bool = False
-    finished: bool = False  # the current task is done
-    cells_scanned: int = 0
-    at: tuple[float, float] | None = None  # where it is headed or was last sent [m; world]
-    lost: bool = False  # its agent vanished: it gets nothing more
-    person: Person | None = None  # the person a rescue drone is on its way to
-
-    @property
-    def remaining(self) -> list[int]:
-        return self.tour[self.progress:] if self.kind is TaskKind.SCAN else []
 
 
 class Dispatcher:
@@ -78,9 +59,17 @@ class Dispatcher:
         self.coverage_time_s: float | None = None
         self.tours: dict[str, list[list[int]]] = {d: [] for d in self.tracks}  # every scan task
         self._outbox: list[Task] = []
+        self._changes = 0  # grows with every change of the state above (not of the outboxes)
+
+    @property
+    def version(self) -> int:
+        """Grows whenever the mission state changes: the dispatcher's own or its coverage's
+        (the tasks and events waiting to be taken are not part of it)."""
+        return self._changes + self.coverage.version
 
     def _send(self, track: Track, kind: TaskKind, t: float, cells: list[int] | None = None,
               waypoints: np.ndarray | None = None) -> None:
+        self._changes += 1
         track.assignment += 1
         track.kind, track.progress = kind, 0
         track.tour = list(cells or [])
@@ -89,13 +78,7 @@ class Dispatcher:
             waypoints = self.coverage.waypoints(track.tour)
             self.tours[track.drone_id].append(list(track.tour))
         pts = np.zeros((0, 2)) if waypoints is None else np.asarray(waypoints).reshape(-1, 2)
-        self._outbox.append(self._task(track, pts))
-
-    def _task(self, track: Track, points: np.ndarray) -> Task:
-        assert track.kind is not None
-        return Task("coordinator", track.drone_id, track.assignment, track.kind.value,
-                    track.altitude, points.astype("<f4").tobytes(),
-                    np.asarray(track.tour, "<u4").tobytes())
+        self._outbox.append(track.task(pts))
 
     def take_outbox(self) -> list[Task]:
         out, self._outbox = self._outbox, []
@@ -107,17 +90,17 @@ class Dispatcher:
 
     def _event(self, t: float, kind: MissionEventKind, drone: str = "",
                person: Person | None = None, detail: str = "") -> None:
-        where = tuple(float(v) for v in person.position) if person else (0.0, 0.0, 0.0)
+        x, y, z = (float(v) for v in person.position) if person else (0.0, 0.0, 0.0)
         log.info("event %s %s %s %s", kind.value, drone, person.id if person else "", detail)
-        self.events.append(MissionEvent("coordinator", t, kind.value, drone,
-                                        person.id if person else 0, where, detail))  # type: ignore[arg-type]
+        self.events.append(MissionEvent(COORDINATOR, t, kind.value, drone,
+                                        person.id if person else 0, (x, y, z), detail))
 
     def cell_unreachable(self, t: float, flat: int, why: str) -> None:
         """Announce that coverage cell ``flat`` was judged unreachable (``why``)."""
         x, y = self.coverage.geometry.centers(np.array([flat]))[0]
         log.info("event %s %s %s", MissionEventKind.CELL_UNREACHABLE.value, flat, why)
         cell = self.coverage.cell_id(flat)
-        self.events.append(MissionEvent("coordinator", t, MissionEventKind.CELL_UNREACHABLE.value,
+        self.events.append(MissionEvent(COORDINATOR, t, MissionEventKind.CELL_UNREACHABLE.value,
                                         "", 0, (float(x), float(y), 0.0),
                                         f"cell {cell}: {why}"[:1000]))
 
@@ -125,6 +108,7 @@ class Dispatcher:
         """A scout saw a person: merge it with those known; a new one is served."""
         person, new = merge_report(self.persons, report.position, report.sender, t,
                                    self.cfg.rescue.merge_radius_m)
+        self._changes += 1  # a new person, or one more report of a known one
         if new:
             x, y, _ = person.position
             self._event(t, MissionEventKind.PERSON_FOUND, report.sender, person,
@@ -138,6 +122,7 @@ class Dispatcher:
         tours = allocate(self.cfg.coverage.allocator, [cov.cell_id(f) for f in cov.pending()],
                          starts, (cov.geometry.nx, cov.geometry.ny), self.cfg.coverage.cell_m)
         self.phase = MissionPhase.SCANNING
+        self._changes += 1
         for d, tour in tours.items():
             self._send(self.tracks[d], TaskKind.SCAN, t, [cov.flat(c) for c in tour])
         log.info("allocation (%s): %s", self.cfg.coverage.allocator,
@@ -154,6 +139,7 @@ class Dispatcher:
             return  # a lost drone claims nothing until it is given work anew
         if status.assignment != track.assignment or track.kind is None:
             return
+        before = track.reported
         track.acknowledged = True
         if track.kind is TaskKind.SCAN:
             skipped = set(status.skipped)
@@ -168,6 +154,7 @@ class Dispatcher:
                     track.cells_scanned += 1
             track.progress = max(track.progress, min(status.progress, len(track.tour)))
         track.finished = status.arrived
+        self._changes += track.reported != before
         self._after_progress(t)
 
     def _on_rescuer(self, track: Track, status: AgentStatus, t: float) -> None:
@@ -175,11 +162,14 @@ class Dispatcher:
             return
         if status.assignment != track.assignment or track.kind is None:
             return
+        before = track.reported
         track.acknowledged = True
         was_finished, track.finished = track.finished, status.arrived or bool(status.skipped)
+        self._changes += track.reported != before
         person = track.person
         if track.kind is TaskKind.RESCUE and person is not None and track.finished \
                 and not was_finished:
+            self._changes += 1
             track.person = None
             if status.skipped:
                 person.status, person.reason = PersonStatus.UNREACHABLE, status.detail
@@ -232,6 +222,7 @@ class Dispatcher:
         if track is None or track.lost or self.phase.final:
             return
         left = track.remaining
+        self._changes += 1
         track.lost, track.kind, track.tour, track.progress = True, None, [], 0
         self._event(t, MissionEventKind.DRONE_LOST, drone,
                     detail=f"{drone} lost with {len(left)} cells left; re-splitting")
@@ -246,6 +237,7 @@ class Dispatcher:
         if track is None or not track.lost or self.phase.final:
             return
         track.lost = False
+        self._changes += 1
         log.info("%s is back: given work anew", drone)
         if drone in self.rescuers:
             self._serve(t)
@@ -260,6 +252,7 @@ class Dispatcher:
         track = self.rescuers[drone]
         if track.lost or self.phase.final:
             return
+        self._changes += 1
         person, track.person = track.person, None
         track.lost, track.kind = True, None
         if person is not None and person.status is PersonStatus.DISPATCHED:
@@ -296,7 +289,7 @@ class Dispatcher:
         """Split ``extra`` and every cell still on a tour among the scouts not lost."""
         active = [tr for tr in self.tracks.values() if not tr.lost]
         pool = list(dict.fromkeys(extra + [c for tr in active for c in tr.remaining]))
-        pool = [c for c in pool if self.coverage.status[c] == 0]
+        pool = [c for c in pool if self.coverage.status[c] == CellStatus.PENDING]
         if not active:
             self._finish(MissionPhase.ABORTED, f"every scout lost, {len(pool)} cells left")
             return
@@ -316,12 +309,13 @@ class Dispatcher:
         moved_set = set(moved or [])
         for track in self.tracks.values():
             left = track.remaining
-            keep = [c for c in left if self.coverage.status[c] == 0]
+            keep = [c for c in left if self.coverage.status[c] == CellStatus.PENDING]
             if (keep != left or moved_set.intersection(keep)) and not track.finished:
                 if keep:
                     self._send(track, TaskKind.SCAN, t, keep)
                 else:  # nothing left to scan: home (below)
                     track.progress, track.finished = len(track.tour), True
+                    self._changes += 1
         self._after_progress(t)
 
     def tick(self, t: float) -> None:
@@ -329,13 +323,14 @@ class Dispatcher:
         for track in [*self.tracks.values(), *self.rescuers.values()]:
             if track.kind is not None and not track.acknowledged and t - track.sent_at > RESEND_S:
                 track.sent_at = t
+                self._changes += 1
                 pts = (self.coverage.waypoints(track.tour) if track.kind is TaskKind.SCAN
                        else np.array([track.home]) if track.kind is TaskKind.RETURN
                        else np.array([track.at]) if track.kind is TaskKind.RESCUE
                        else np.zeros((0, 2)))
-                self._outbox.append(self._task(track, pts))
+                self._outbox.append(track.task(pts))
         if not self.phase.final and t > self.cfg.coverage.time_limit_s:
-            left = self.coverage.count(0)
+            left = self.coverage.count(CellStatus.PENDING)
             self._finish(MissionPhase.INCOMPLETE,
                          f"time limit {self.cfg.coverage.time_limit_s:g} s reached with {left} "
                          "cells not scanned")
@@ -346,6 +341,7 @@ class Dispatcher:
         if self.coverage.done and self.coverage_time_s is None:
             self.coverage_time_s = t
             self.phase = MissionPhase.RETURNING
+            self._changes += 1
             log.info("every reachable cell scanned at %.1f s", t)
         for track in self.tracks.values():
             idle = track.kind is TaskKind.SCAN and (track.finished or not track.remaining)
@@ -378,4 +374,5 @@ class Dispatcher:
 
     def _finish(self, phase: MissionPhase, detail: str) -> None:
         self.phase, self.detail = phase, detail
+        self._changes += 1
         log.info("mission %s: %s", phase.value, detail)

@@ -6,7 +6,7 @@ import numpy as np
 
 from common.config import load_config
 from common.grid import CellStatus, GridGeometry
-from coordinator.coverage import Coverage, unreachable_cells
+from coordinator.coverage import Coverage, reachable_ground
 
 CELLS = GridGeometry(12.0, 12.0, 3.0)  # 4 x 4 cells
 FINE = GridGeometry(12.0, 12.0, 0.1)
@@ -21,7 +21,7 @@ def test_the_default_mission_has_the_papers_10_by_10_grid_of_3_m_cells() -> None
 
 
 def test_an_open_map_leaves_every_cell_reachable() -> None:
-    assert unreachable_cells(CELLS, FINE, np.zeros(FINE.shape, bool), BASE) == {}
+    assert reachable_ground(CELLS, FINE, np.zeros(FINE.shape, bool), BASE)[0] == {}
 
 
 def test_a_blocked_cell_is_inside_obstacles_and_an_enclosed_one_is_cut_off() -> None:
@@ -29,7 +29,7 @@ def test_a_blocked_cell_is_inside_obstacles_and_an_enclosed_one_is_cut_off() -> 
     blocked[60:90, 0:30] = True  # cell (0, 2) wholly blocked
     blocked[58:92, 58:92] = True  # a wall around cell (2, 2) ...
     blocked[61:89, 61:89] = False  # ... with free ground inside
-    verdicts = unreachable_cells(CELLS, FINE, blocked, BASE)
+    verdicts, _ = reachable_ground(CELLS, FINE, blocked, BASE)
     assert verdicts[CELLS.nx * 2 + 0] == "inside obstacles"
     assert verdicts[CELLS.nx * 2 + 2].startswith("enclosed")
     assert len(verdicts) == 2  # the cells the wall touches keep free ground outside it
@@ -38,7 +38,6 @@ def test_a_blocked_cell_is_inside_obstacles_and_an_enclosed_one_is_cut_off() -> 
 def test_scans_and_verdicts_are_kept_once_and_a_scan_overrules_unreachable() -> None:
     cov = Coverage(CELLS)
     assert cov.mark_unreachable(5, "enclosed") and not cov.mark_unreachable(5, "again")
-    assert (5, 1) not in cov.graph() and cov.graph().number_of_nodes() == 15
     assert cov.mark_scanned(5, "d1", 10.0)  # it got there after all
     assert cov.status[5] == CellStatus.SCANNED and 5 not in cov.reasons
     assert not cov.mark_scanned(5, "d2", 11.0) and cov.scanned_by[5] == "d1"

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import pickle
+from collections.abc import Callable
+
 import numpy as np
 import pytest
 
 from common.config import load_config
-from common.grid import CellStatus
+from common.grid import CellStatus, GridGeometry
 from common.messages import AgentMode, AgentStatus, MissionPhase, PersonReport, Task, TaskKind
 from coordinator.coverage import Coverage
 from coordinator.dispatch import RESEND_S, Dispatcher
@@ -219,3 +222,70 @@ def test_a_stalled_scout_is_fenced_off_and_joins_anew_when_it_is_back() -> None:
     untouched = [c for drone, t in tasks.items() if drone not in new
                  for c in t.cell_array.tolist()]
     assert sorted(cells + untouched) == list(range(25))  # still every cell exactly once
+
+
+class Watched:
+    """A dispatcher whose every step checks that ``version`` moves exactly when its state does
+    (a pickle of it, its outboxes emptied, as the journal holds it)."""
+
+    def __init__(self, d: Dispatcher) -> None:
+        self.d, self.sent = d, {}
+        self.before = (pickle.dumps(d), d.version)
+
+    def step(self, what: str, call: Callable[[], object]) -> None:
+        call()
+        self.sent.update({t.drone_id: t for t in self.d.take_outbox()})
+        self.d.take_events()
+        blob = pickle.dumps(self.d)
+        assert (blob != self.before[0]) == (self.d.version != self.before[1]), what
+        self.before = (blob, self.d.version)
+
+
+def test_the_version_moves_exactly_when_the_mission_state_does() -> None:
+    w = Watched(make(rescuers=1))
+    d, sent, step = w.d, w.sent, w.step
+    step("start", lambda: d.start(0.0, ["d1", "d2", "d3"]))
+    step("progress", lambda: d.on_status(status(sent["d1"], 2), 1.0))
+    step("the same progress again", lambda: d.on_status(status(sent["d1"], 2), 1.1))
+    step("a skipped cell", lambda: d.on_status(status(sent["d2"], 1, skipped=(0,)), 1.2))
+    step("nothing to resend yet", lambda: d.tick(0.5))
+    step("a resend", lambda: d.tick(2.0))
+    step("nothing to resend again", lambda: d.tick(2.5))
+    step("a person found", lambda: d.on_person(report("d1", 7.0, 4.0, 3.0), 3.0))
+    step("seen again", lambda: d.on_person(report("d2", 7.1, 4.0, 3.1), 3.1))
+    step("the rescuer under way", lambda: d.on_status(status(sent["r1"], 0, t=4.0), 4.0))
+    step("and again", lambda: d.on_status(status(sent["r1"], 0, t=4.1), 4.1))
+    step("relief delivered", lambda: d.on_status(status(sent["r1"], 1, True, t=5.0), 5.0))
+    fine = GridGeometry(15.0, 15.0, 0.1)
+    blocked = np.zeros(fine.shape, bool)
+    blocked[65:85, 65:85] = True  # a wall around the centre of cell (2, 2) ...
+    blocked[67:83, 67:83] = False  # ... with free ground around it in the cell
+    step("a waypoint moved", lambda: d.drop_unreachable(
+        6.0, d.coverage.judge_reachability(fine, blocked, (1.0, 1.0))[1]))
+    step("judged again", lambda: d.coverage.judge_reachability(fine, blocked, (1.0, 1.0)))
+    step("a scout lost", lambda: d.drone_lost("d3", 7.0))
+    step("lost again", lambda: d.drone_lost("d3", 7.1))
+    step("back", lambda: d.drone_back("d3", 8.0))
+    step("the rescuer lost", lambda: d.drone_lost("r1", 9.0))
+    for k in range(20):  # every task done, until the mission is
+        t = 10.0 + k
+        for task in list(sent.values()):
+            step(f"{task.drone_id} done at {t}",
+                 lambda task=task, t=t: d.on_status(status(task, len(task.waypoint_array),
+                                                           True, t=t), t))
+        if d.phase.final:
+            break
+    assert d.phase is MissionPhase.COMPLETE
+    step("after the end", lambda: d.tick(1e4))
+    step("aborted after the end", lambda: d.abort("late"))
+
+
+def test_the_version_moves_when_the_mission_ends_by_itself_or_is_aborted() -> None:
+    for end in ("time limit", "abort"):
+        w = Watched(make())
+        w.step("start", lambda w=w: w.d.start(0.0, ["d1", "d2", "d3"]))
+        for task in list(w.sent.values()):
+            w.step("acknowledged", lambda w=w, task=task: w.d.on_status(status(task, 0), 1.0))
+        w.step(end, lambda w=w, end=end: w.d.tick(1e4) if end == "time limit"
+               else w.d.abort("the world is gone"))
+        assert w.d.phase.final
