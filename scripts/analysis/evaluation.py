@@ -92,17 +92,16 @@ def coverage_of(seen_by: np.ndarray, free: np.ndarray, res: float, cell_m: float
 def planning_figures(run_dir: Path) -> dict:
     """Planning calls and their CPU times over every agent of the run."""
     ms: list[float] = []
-    out = {"calls": 0, "legs": 0, "replans": 0, "unreachable": 0}
+    legs = replans = skipped = 0
     for path in sorted(run_dir.glob("agent_*.json")):
         agent = json.loads(path.read_text())
         ms += agent["planning_ms"]
-        out["legs"] += agent["legs"]
-        out["replans"] += agent["replans"]
-        out["unreachable"] += agent["skipped"]
-    out["calls"] = len(ms)
-    out["median_ms"] = round(float(np.median(ms)), 3) if ms else None
-    out["p95_ms"] = round(float(np.percentile(ms, 95)), 3) if ms else None
-    return out
+        legs += agent["legs"]
+        replans += agent["replans"]
+        skipped += agent["skipped"]
+    return {"calls": len(ms), "legs": legs, "replans": replans, "unreachable": skipped,
+            "median_ms": round(float(np.median(ms)), 3) if ms else None,
+            "p95_ms": round(float(np.percentile(ms, 95)), 3) if ms else None}
 
 
 MATCH_M = 1.5  # a person found this near a true one is that one
