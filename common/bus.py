@@ -117,7 +117,7 @@ class Bus:
         self.close()
 
     def close(self) -> None:
-        self.session.close()
+        self.session.close()  # type: ignore[no-untyped-call]  # unannotated in zenoh's stubs
 
     def publisher(self, key: str, *, reliable: bool = True) -> Publisher:
         """A publisher on ``key``; ``reliable`` blocks rather than drops when congested."""
@@ -213,7 +213,8 @@ def serve_router(cfg: BusConfig, stop: threading.Event) -> None:
 class Queryable:
     """A queryable served from the node's own loop: ``answer`` replies to pending queries."""
 
-    def __init__(self, queryable: zenoh.Queryable, key: str) -> None:
+    def __init__(self, queryable: zenoh.Queryable[zenoh.handlers.Handler[zenoh.Query]],
+                 key: str) -> None:
         self._q = queryable
         self._key = key
 

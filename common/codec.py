@@ -14,9 +14,9 @@ import typing
 from collections.abc import Callable
 from dataclasses import fields
 from functools import cache
-from typing import Any, TypeVar
+from typing import Any, TypeVar, cast
 
-import msgpack
+import msgpack  # type: ignore[import-untyped]  # ships no type information
 
 from common.keys import valid_name
 
@@ -38,9 +38,10 @@ def _names(cls: type) -> tuple[str, ...]:
 
 def encode(msg: Any) -> bytes:
     """Serialise a message dataclass, with its schema version."""
-    body = {name: getattr(msg, name) for name in _names(type(msg))}
-    body["schema"] = type(msg).SCHEMA
-    return msgpack.packb(body, use_bin_type=True)
+    cls: Any = type(msg)
+    body = {name: getattr(msg, name) for name in _names(cls)}
+    body["schema"] = cls.SCHEMA
+    return cast(bytes, msgpack.packb(body, use_bin_type=True))
 
 
 Converter = Callable[[Any, str], Any]
@@ -54,7 +55,7 @@ def _to_float(value: Any, where: str) -> float:
     kind = type(value)
     if kind is float:
         if value - value == 0.0:  # false for nan and +-inf
-            return value
+            return cast(float, value)
         raise DecodeError(f"{where}: {value} is not finite")
     if kind is int:
         return float(value)
@@ -87,7 +88,7 @@ def _to_bytes(value: Any, where: str) -> bytes:
     return value
 
 
-def _sequence(value: Any, where: str) -> list | tuple:
+def _sequence(value: Any, where: str) -> list[Any] | tuple[Any, ...]:
     if type(value) is not list and type(value) is not tuple:
         raise _fail(where, "a sequence", value)
     return value
@@ -102,7 +103,7 @@ def _converter(hint: Any) -> Converter:
     if origin is tuple and len(args) == 2 and args[1] is Ellipsis:
         item = _converter(args[0])
 
-        def variable(value: Any, where: str) -> tuple:
+        def variable(value: Any, where: str) -> tuple[Any, ...]:
             if len(_sequence(value, where)) > MAX_ITEMS:
                 raise DecodeError(f"{where}: {len(value)} items, more than {MAX_ITEMS}")
             return tuple(item(v, f"{where}[{i}]") for i, v in enumerate(value))
@@ -111,7 +112,7 @@ def _converter(hint: Any) -> Converter:
     if origin is tuple:
         items = [_converter(a) for a in args]
 
-        def fixed(value: Any, where: str) -> tuple:
+        def fixed(value: Any, where: str) -> tuple[Any, ...]:
             if len(_sequence(value, where)) != len(items):
                 raise DecodeError(f"{where}: expected {len(items)} items, got {len(value)}")
             return tuple(c(v, where) for c, v in zip(items, value))
@@ -119,7 +120,7 @@ def _converter(hint: Any) -> Converter:
         if set(args) == {float}:  # the hot path (states, commands): finite floats as they came
             n = len(args)
 
-            def floats(value: Any, where: str) -> tuple:
+            def floats(value: Any, where: str) -> tuple[Any, ...]:
                 if type(value) is tuple and len(value) == n and set(map(type, value)) == {float}:
                     total = sum(value)
                     if total - total == 0.0:  # no nan or inf among them
@@ -155,7 +156,7 @@ def decode(cls: type[T], data: bytes) -> T:
     schema = body.pop("schema", None)
     if schema != cls.SCHEMA:  # type: ignore[attr-defined]
         raise DecodeError(f"{cls.__name__}: unknown schema version {schema!r}")
-    schema = _schema(cls)
+    schema = _schema(cast(type, cls))
     if len(body) != len(schema):
         extra = set(body) - {name for name, _, _ in schema}
         if extra:

@@ -14,9 +14,14 @@ import tomllib
 import typing
 from dataclasses import dataclass, field, fields, is_dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from common.keys import valid_name
+
+if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
+
+D = typing.TypeVar("D", bound="DataclassInstance")  # a configuration dataclass
 
 
 class ConfigError(ValueError):
@@ -295,7 +300,7 @@ def _coerce(value: Any, hint: Any, name: str, meta: typing.Mapping[str, Any]) ->
     raise TypeError(f"config cannot handle {hint!r} of {name}")
 
 
-def build(cls: type, table: typing.Mapping[str, Any], prefix: str = "") -> Any:
+def build(cls: type[D], table: typing.Mapping[str, Any], prefix: str = "") -> D:
     """Build dataclass ``cls`` from a (nested) mapping, validating every value."""
     hints = typing.get_type_hints(cls)
     known = {f.name: f for f in fields(cls)}
@@ -307,7 +312,7 @@ def build(cls: type, table: typing.Mapping[str, Any], prefix: str = "") -> Any:
         if name not in table:
             continue
         hint, value = hints[name], table[name]
-        if is_dataclass(hint):
+        if isinstance(hint, type) and is_dataclass(hint):
             if not isinstance(value, dict):
                 raise ConfigError(f"{prefix}{name}: expected a table")
             values[name] = build(hint, value, f"{prefix}{name}.")

@@ -23,7 +23,7 @@ import numpy as np
 
 from common.config import ControlConfig, DroneParams
 from common.drone import mixer_matrix
-from common.frames import quat_matrix
+from common.frames import Vector, quat_matrix
 
 
 @dataclass(frozen=True, slots=True)
@@ -37,7 +37,8 @@ class Kinematics:
     angular_velocity: np.ndarray
 
     @staticmethod
-    def from_state(position, orientation, velocity, angular_velocity) -> Kinematics:
+    def from_state(position: Vector, orientation: Vector, velocity: Vector,
+                   angular_velocity: Vector) -> Kinematics:
         """Build from tuples as carried by ``DroneState`` (quaternion x, y, z, w)."""
         return Kinematics(np.asarray(position, float), np.asarray(velocity, float),
                           quat_matrix(orientation), np.asarray(angular_velocity, float))

@@ -36,4 +36,5 @@ def mixer_matrix(params: DroneParams) -> np.ndarray:
 
 def body_wrench(params: DroneParams, rpm: np.ndarray) -> np.ndarray:
     """[thrust, tau_x, tau_y, tau_z] in the body frame for rotor speeds ``rpm``."""
-    return mixer_matrix(params) @ (np.asarray(rpm, dtype=float) ** 2)
+    wrench: np.ndarray = mixer_matrix(params) @ (np.asarray(rpm, dtype=float) ** 2)
+    return wrench

@@ -12,8 +12,10 @@ from collections.abc import Sequence
 
 import numpy as np
 
+Vector = Sequence[float] | np.ndarray  # a position (x, y, z) or a quaternion (x, y, z, w)
 
-def quat_matrix(q: Sequence[float]) -> np.ndarray:
+
+def quat_matrix(q: Vector) -> np.ndarray:
     """Rotation matrix of the unit quaternion (x, y, z, w)."""
     x, y, z, w = (float(v) for v in q)
     return np.array([
@@ -23,7 +25,7 @@ def quat_matrix(q: Sequence[float]) -> np.ndarray:
     ])
 
 
-def yaw_of(q: Sequence[float]) -> float:
+def yaw_of(q: Vector) -> float:
     """Heading [rad] of the body x axis, from world x towards world y."""
     x, y, z, w = (float(v) for v in q)
     return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
@@ -34,22 +36,26 @@ def _yaw_matrix(yaw: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-def body_to_world(points: np.ndarray, position: Sequence[float],
-                  orientation: Sequence[float]) -> np.ndarray:
-    return np.asarray(points, float) @ quat_matrix(orientation).T + np.asarray(position, float)
+def body_to_world(points: np.ndarray, position: Vector, orientation: Vector) -> np.ndarray:
+    out: np.ndarray = (np.asarray(points, float) @ quat_matrix(orientation).T
+                       + np.asarray(position, float))
+    return out
 
 
-def world_to_body(points: np.ndarray, position: Sequence[float],
-                  orientation: Sequence[float]) -> np.ndarray:
-    return (np.asarray(points, float) - np.asarray(position, float)) @ quat_matrix(orientation)
+def world_to_body(points: np.ndarray, position: Vector, orientation: Vector) -> np.ndarray:
+    out: np.ndarray = ((np.asarray(points, float) - np.asarray(position, float))
+                       @ quat_matrix(orientation))
+    return out
 
 
-def heading_to_world(points: np.ndarray, position: Sequence[float], yaw: float) -> np.ndarray:
-    return np.asarray(points, float) @ _yaw_matrix(yaw).T + np.asarray(position, float)
+def heading_to_world(points: np.ndarray, position: Vector, yaw: float) -> np.ndarray:
+    out: np.ndarray = np.asarray(points, float) @ _yaw_matrix(yaw).T + np.asarray(position, float)
+    return out
 
 
-def world_to_heading(points: np.ndarray, position: Sequence[float], yaw: float) -> np.ndarray:
-    return (np.asarray(points, float) - np.asarray(position, float)) @ _yaw_matrix(yaw)
+def world_to_heading(points: np.ndarray, position: Vector, yaw: float) -> np.ndarray:
+    out: np.ndarray = (np.asarray(points, float) - np.asarray(position, float)) @ _yaw_matrix(yaw)
+    return out
 
 
 def beam_ends(ranges: np.ndarray, angle_min: float, angle_step: float) -> np.ndarray:
