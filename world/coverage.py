@@ -18,6 +18,7 @@ import math
 import os
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any, cast
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -245,11 +246,11 @@ class GroundCoverage:
                   height=np.float64(self.height), drone_ids=np.array(self.drone_ids, dtype=str))
 
 
-def write_npz(path: Path, **arrays: np.ndarray) -> None:
+def write_npz(path: Path, **arrays: np.ndarray | np.generic) -> None:
     """Write ``arrays`` compressed to a temporary file, fsync it, then rename it over ``path``."""
     tmp = path.with_name(path.name + ".tmp")
     with tmp.open("wb") as f:
-        np.savez_compressed(f, **arrays)
+        np.savez_compressed(f, **cast(dict[str, Any], arrays))  # stubs: a key could be allow_pickle
         f.flush()
         os.fsync(f.fileno())
     tmp.replace(path)

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from common.bus import Bus
+from common.bus import Bus, Publisher
 from common.clock import WALL_CLOCK, Clock
 from common.config import MissionConfig
 from common.control import Kinematics
@@ -103,7 +103,8 @@ class WorldNode:
         self._inbox: queue.SimpleQueue[tuple] = queue.SimpleQueue()
         keys = bus.keys
         self._state_pubs = [bus.publisher(keys.drone_state(d)) for d in self.ids]
-        self._sensor_pubs = {(LidarScan, d): bus.publisher(keys.drone_scan(d)) for d in self.ids}
+        self._sensor_pubs: dict[tuple[type, str], Publisher] = {
+            (LidarScan, d): bus.publisher(keys.drone_scan(d)) for d in self.ids}
         self._sensor_pubs.update({(PersonSighting, d): bus.publisher(keys.drone_sighting(d))
                                   for d in self.ids})
         self._events = bus.publisher(keys.world_event)

@@ -78,7 +78,7 @@ class Physics:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def set_rpm(self, index: int, rpm: Sequence[float]) -> None:
+    def set_rpm(self, index: int, rpm: Sequence[float] | np.ndarray) -> None:
         """Command drone ``index``'s rotor speeds [RPM], clipped to [0, max_rpm]."""
         self._rpm[index] = np.clip(rpm, 0.0, self.params.max_rpm)
 
@@ -107,8 +107,9 @@ class Physics:
         """Static trunks (rows x, y, radius [m]) as compound bodies of up to
         ``TRUNKS_PER_BODY`` nearby trunks each, and persons (rows x, y) lying on the ground."""
         c = self.client
-        order = np.lexsort((trees[:, 1] // 8.0, trees[:, 0] // 8.0)) if len(trees) else []
-        ordered = trees[order] if len(trees) else trees
+        ordered = trees  # grouped by 8 m squares, so that a body's trunks lie near each other
+        if len(trees):
+            ordered = trees[np.lexsort((trees[:, 1] // 8.0, trees[:, 0] // 8.0))]
         for start in range(0, len(ordered), TRUNKS_PER_BODY):
             chunk = ordered[start:start + TRUNKS_PER_BODY]
             n = len(chunk)
