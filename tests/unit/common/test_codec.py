@@ -13,6 +13,8 @@ from hypothesis import strategies as st
 
 from common.codec import DecodeError, decode, encode
 from common.messages import (
+    COORDINATOR,
+    WORLD,
     AgentMode,
     AgentStatus,
     DroneState,
@@ -40,7 +42,7 @@ def unit_quats(draw: st.DrawFn) -> tuple[float, float, float, float]:
 
 
 MESSAGES = {
-    DroneState: st.builds(DroneState, sender=st.just("world"), drone_id=ids, frame=frames,
+    DroneState: st.builds(DroneState, sender=st.just(WORLD), drone_id=ids, frame=frames,
                           sim_time=times, position=vec3, orientation=unit_quats(),
                           velocity=vec3, angular_velocity=vec3, failsafe=st.booleans()),
     RotorCommand: st.builds(RotorCommand, sender=ids, frame=frames,
@@ -52,21 +54,21 @@ MESSAGES = {
         skipped=st.lists(st.integers(0, max(progress - 1, 0)), max_size=progress,
                          unique=True).map(tuple), replans=st.integers(0, 1000))),
     Task: st.integers(0, 20).flatmap(lambda n: st.builds(
-        Task, sender=st.just("coordinator"), drone_id=ids, assignment=st.integers(1, 2**31),
+        Task, sender=st.just(COORDINATOR), drone_id=ids, assignment=st.integers(1, 2**31),
         kind=st.just(TaskKind.SCAN.value), altitude=st.floats(0.5, 100),
         waypoints=st.just(np.linspace(0, 30, 2 * n).astype("<f4").tobytes()),
         cells=st.just(np.arange(n, dtype="<u4").tobytes()))),
     MissionStatus: st.lists(st.integers(0, 2), max_size=100).flatmap(
         lambda cells: st.lists(ids, max_size=4, unique=True).flatmap(
             lambda drones: st.integers(0, 5).flatmap(lambda found: st.builds(
-                MissionStatus, sender=st.just("coordinator"), sim_time=times,
+                MissionStatus, sender=st.just(COORDINATOR), sim_time=times,
                 phase=st.sampled_from([p.value for p in MissionPhase]),
                 cells_total=st.just(len(cells)), cells_scanned=st.just(cells.count(1)),
                 cells_unreachable=st.just(cells.count(2)), detail=st.text(max_size=50),
                 cell_states=st.just(bytes(cells)), drones=st.just(tuple(drones)),
                 drone_cells=st.just(tuple([0] * len(drones))), persons_found=st.just(found),
                 persons_served=st.integers(0, found))))),
-    WorldEvent: st.builds(WorldEvent, sender=st.just("world"), frame=frames, sim_time=times,
+    WorldEvent: st.builds(WorldEvent, sender=st.just(WORLD), frame=frames, sim_time=times,
                           kind=st.sampled_from([k.value for k in EventKind]), drone_id=ids,
                           detail=st.text(max_size=200)),
 }
@@ -149,7 +151,7 @@ def test_decode_error_gives_the_reason(mutate, reason: str) -> None:
 
 
 def test_a_non_unit_quaternion_is_rejected() -> None:
-    msg = DroneState("world", "d1", 0, 0.0, (0, 0, 0), (0, 0, 0, 1), (0, 0, 0), (0, 0, 0), False)
+    msg = DroneState(WORLD, "d1", 0, 0.0, (0, 0, 0), (0, 0, 0, 1), (0, 0, 0), (0, 0, 0), False)
     body = msgpack.unpackb(encode(msg))
     body["orientation"] = [0.0, 0.0, 0.0, 2.0]
     with pytest.raises(DecodeError, match="unit quaternion"):
@@ -160,7 +162,7 @@ def test_a_non_unit_quaternion_is_rejected() -> None:
        st.sampled_from([math.nan, math.inf, -math.inf, True, "1.0", None]), st.integers(0, 2))
 def test_float_tuples_take_ints_as_floats_and_refuse_anything_else(
         position: tuple, bad: object, where: int) -> None:
-    msg = DroneState("world", "d1", 0, 0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0),
+    msg = DroneState(WORLD, "d1", 0, 0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0),
                      (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), False)
     body = msgpack.unpackb(encode(msg))
     body["position"] = list(position)
