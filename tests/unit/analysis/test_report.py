@@ -1,0 +1,256 @@
+"""The mission report of a small hand-made run directory: every number of ``report.json``
+against values worked out by hand below (not by the code under test), and
+``python -m scripts.analysis.report`` on a finished run directory.
+
+The run: a 4 m x 4 m area, a map of 1 m cells, two trunks, three persons, two scouts (d1, d2)
+and one rescue drone (r1), coverage cells of 2 m, one of them unreachable.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from common.grid import Cell
+from scripts.analysis.evaluation import evaluate_run
+from scripts.analysis.report import main, write_aborted_report, write_report
+
+ROOT = Path(__file__).resolve().parents[3]
+SIDE_M = 4.0
+TREES = [[1.5, 1.5, 0.3], [3.5, 0.5, 0.2]]  # x, y, r [m]
+PERSONS = [[3.4, 3.4], [0.5, 0.5], [0.5, 2.5]]
+FOUND = [  # the coordinator's record: person 1 served by r1, person 3 found only
+    {"position": [3.4, 3.5, 0.0], "found_at_s": 6.0, "found_by": "d2", "dispatched_at_s": 7.0,
+     "delivered_at_s": 11.0, "rescuer": "r1", "status": "delivered", "reason": ""},
+    {"position": [0.6, 2.5, 0.0], "found_at_s": 9.0, "found_by": "d1", "dispatched_at_s": None,
+     "delivered_at_s": None, "rescuer": None, "status": "found", "reason": ""},
+]
+SENT = {"coordinator": {"k/task": 7}, "world": {"k/state": 40}, "agent_d1": {"k/obs": 3},
+        "agent_d2": {"k/obs": 4}, "agent_r1": {}}
+DROPPED = {"coordinator": {"k/person": 2}, "world": {}, "agent_d1": {}, "agent_d2": {"k/map": 1},
+           "agent_r1": {}}
+PER_KEY = {"k/state": 60, "k/task": 40}
+
+
+def r1_track() -> np.ndarray:
+    """r1 waits at (0.5, 3.5) until its dispatch at 7 s, then flies a bent line towards the
+    reported person (3.4, 3.5) and hovers there; rows t, x, y, z at 1 s. At 10 s it is 0.52 m
+    from the reported spot: inside the arrival radius only with the 4 Hz slack."""
+    rows = [(float(t), 0.5, 3.5, 0.1) for t in range(7)]
+    rows += [(7.0, 0.5, 3.5, 2.0), (8.0, 1.5, 3.0, 2.0), (9.0, 2.5, 3.5, 2.0),
+             (10.0, 2.88, 3.5, 2.0), (11.0, 3.4, 3.5, 1.0), (12.0, 3.4, 3.5, 1.0)]
+    return np.array(rows)
+
+
+def write_run(run_dir: Path) -> None:
+    """Every file ``evaluate_run`` reads, for the run described in the module docstring."""
+    states = np.full((4, 4), Cell.FREE, np.uint8)
+    states[1, 1] = Cell.OCCUPIED  # on trunk 0
+    states[3, 3] = Cell.OCCUPIED  # nowhere near a trunk
+    np.savez(run_dir / "map.npz", states=states.ravel(), shape=np.array([4, 4]),
+             resolution=np.float64(1.0))
+    (run_dir / "ground_truth.json").write_text(json.dumps(
+        {"width_m": SIDE_M, "height_m": SIDE_M, "trees": TREES, "persons": PERSONS}))
+    (run_dir / "world_results.json").write_text(json.dumps({
+        "sim_time_s": 20.0,
+        "drones": {"d1": {"distance_m": 10.0, "collisions": [], "min_clearance_m": 0.8},
+                   "d2": {"distance_m": 12.5, "collisions": [{"sim_time_s": 3.0}],
+                          "min_clearance_m": 0.1},
+                   "r1": {"distance_m": 4.0, "collisions": [], "min_clearance_m": 1.2}},
+        "trunks_hit": [0, 1],
+        "packages": [{"drone": "r1", "dropped_at_s": 5.0, "landed_at_s": None,  # before
+                      "position": [0.5, 3.5, 0.0]},
+                     {"drone": "r1", "dropped_at_s": 11.2, "landed_at_s": 12.0,
+                      "position": [3.5, 3.2, 0.0]}],
+        "bus_dropped": DROPPED["world"], "bus_sent": SENT["world"]}))
+    mission = {"outcome": "complete", "reason": "every cell scanned", "allocator": "balanced",
+               "cell_m": 2.0, "speed_mps": 1.0, "cells_total": 4, "cells_scanned": 3,
+               "cells_unreachable": 1, "unreachable": {"[1, 0]": "inside obstacles"},
+               "coverage_time_s": 5.5, "inflation_m": 0.25, "rescue_arrive_m": 0.5,
+               "drones": {"d1": {"cells_scanned": 2}, "d2": {"cells_scanned": 1}},
+               "rescuers": {"r1": {}}, "persons": FOUND, "rescue_order": [1]}
+    (run_dir / "coordinator_results.json").write_text(json.dumps(
+        {"mission": mission, "bus_dropped": DROPPED["coordinator"],
+         "bus_sent": SENT["coordinator"]}))
+    free = np.ones((4, 4), bool)
+    free[1, 1] = False  # the ground point (1.5, 1.5) is inside trunk 0
+    seen_by = np.array([[1, 1, 0, 0],  # bit 0: d1, bit 1: d2; rows y = 0.5 .. 3.5 m
+                        [1, 1, 1, 0],
+                        [3, 2, 0, 0],
+                        [2, 2, 2, 0]], np.uint64)
+    np.savez(run_dir / "coverage.npz", seen_by=seen_by, free=free, resolution=np.float64(1.0))
+    still = np.array([[0.0, 1.0, 1.0, 0.1], [20.0, 1.0, 1.0, 0.1]])
+    np.savez(run_dir / "trajectories.npz", d1=still, d2=still, r1=r1_track())
+    agents = {"d1": {"planning_ms": [1.0, 2.0, 3.0], "legs": 4, "replans": 1, "skipped": 0},
+              "d2": {"planning_ms": [4.0, 10.0], "legs": 3, "replans": 2, "skipped": 1},
+              "r1": {"planning_ms": [], "legs": 1, "replans": 0, "skipped": 0,
+                     "rescues": [{"target": [0.6, 2.5], "planned_m": 9.9},  # another's
+                                 {"target": [3.4, 3.5], "planned_m": 3.05}]}}
+    for d, agent in agents.items():
+        agent.update(bus_dropped=DROPPED[f"agent_{d}"], bus_sent=SENT[f"agent_{d}"])
+        (run_dir / f"agent_{d}.json").write_text(json.dumps(agent))
+    (run_dir / "recorder_results.json").write_text(json.dumps(
+        {"messages": 100, "per_key": PER_KEY}))
+
+
+# Worked out by hand:
+# - map: occupied cell centres (1.5, 1.5) and (3.5, 3.5). Precision: (1.5, 1.5) lies on trunk 0;
+#   (3.5, 3.5) is 2.828 - 0.3 = 2.53 m from trunk 0's skin and 3.0 - 0.2 = 2.8 m from trunk 1's,
+#   beyond 2 cells (2 m): 1 of 2. Recall: trunk 0 has an occupied centre within r + 1 cell
+#   (1.3 m), trunk 1 none within 1.2 m (nearest 2.24 m away): 1 of 2.
+# - coverage: coverage cell (1, 0) (x 2..4, y 0..2) is unreachable, so of the 16 ground points
+#   the 4 in it and (1.5, 1.5) inside trunk 0 are left out: 11 wanted, 11 m^2. Seen among them:
+#   2 in row 0, 1 in row 1, 2 in row 2, 3 in row 3 = 8 (8 m^2); seen by both: (0.5, 2.5), 1 m^2.
+# - lower bound: 11 m^2 / (2 scouts * 2 m * 1 m/s) = 2.75 s; 5.5 s is 2.0 times it.
+# - person 1: reported 0.1 m off; r1 comes within 0.5 + 0.05 m of the reported spot at 10 s
+#   (2.88, 3.5), flying sqrt(1.25) + sqrt(1.25) + 0.38 m, then straight to the person at
+#   (3.4, 3.4): sqrt(0.52^2 + 0.1^2) m; the optimum from (0.5, 3.5) is the straight line,
+#   sqrt(2.9^2 + 0.1^2) m (the nearest inflated trunk is 2 m off it); the package dropped after
+#   the delivery landed sqrt(0.1^2 + 0.2^2) m from the person; the plan is the one aimed there.
+# - planning: 5 calls; median of 1, 2, 3, 4, 10 ms is 3; p95 interpolates 4 + 0.8 * 6 = 8.8.
+FLOWN = 2 * math.sqrt(1.25) + 0.38 + math.sqrt(0.52 ** 2 + 0.1 ** 2)
+OPTIMAL = math.sqrt(2.9 ** 2 + 0.1 ** 2)
+EXPECTED: dict[str, Any] = {
+    "outcome": "complete", "reason": "every cell scanned",
+    "sim_time_s": 20.0, "wall_time_s": 8.0, "real_time_factor": 2.5,
+    "allocator": "balanced",
+    "coverage": {"area_fraction": 8 / 11, "free_area_m2": 11.0, "seen_area_m2": 8.0,
+                 "overlap_area_m2": 1.0, "cells_total": 4, "cells_scanned": 3,
+                 "cells_unreachable": 1, "unreachable": {"[1, 0]": "inside obstacles"}},
+    "coverage_time_s": 5.5, "lower_bound_s": 2.75, "coverage_over_lower_bound": 2.0,
+    "persons": [
+        {"id": 1, "true_position": [3.4, 3.4], "status": "delivered", "found_at_s": 6.0,
+         "found_by": "d2", "position_error_m": 0.1, "dispatched_at_s": 7.0,
+         "delivered_at_s": 11.0, "rescuer": "r1", "reason": "", "package_landed": True,
+         "package_distance_m": 0.224, "rescue_path_m": 3.146, "rescue_planned_m": 3.05,
+         "optimal_path_m": 2.902, "flown_over_optimal": 1.084},
+        {"id": 2, "true_position": [0.5, 0.5], "status": "not found"},
+        {"id": 3, "true_position": [0.5, 2.5], "status": "not served", "found_at_s": 9.0,
+         "found_by": "d1", "position_error_m": 0.1, "dispatched_at_s": None,
+         "delivered_at_s": None, "rescuer": None, "reason": ""},
+    ],
+    "rescue_order": [1],
+    "collisions": 1,
+    "drones": [
+        {"id": "d1", "role": "scout", "distance_m": 10.0, "cells_scanned": 2, "collisions": 0,
+         "min_clearance_m": 0.8},
+        {"id": "d2", "role": "scout", "distance_m": 12.5, "cells_scanned": 1, "collisions": 1,
+         "min_clearance_m": 0.1},
+        {"id": "r1", "role": "rescue", "distance_m": 4.0, "cells_scanned": None,
+         "collisions": 0, "min_clearance_m": 1.2},
+    ],
+    "map": {"occupied_cells": 2, "trunks_hit": 2, "precision": 0.5, "recall": 0.5},
+    "planning": {"calls": 5, "legs": 8, "replans": 3, "unreachable": 1, "median_ms": 3.0,
+                 "p95_ms": 8.8},
+    "bus": {"dropped": DROPPED, "sent": SENT,
+            "recorded": {"file": "recording.mcap", "messages": 100, "per_key": PER_KEY}},
+}
+
+
+def test_the_hand_worked_numbers_hold() -> None:
+    assert round(FLOWN, 3) == 3.146 and round(OPTIMAL, 3) == 2.902
+    assert round(FLOWN / OPTIMAL, 4) == 1.084
+    assert round(math.hypot(0.1, 0.2), 3) == 0.224
+
+
+def test_report_json_holds_every_number_worked_out_by_hand(tmp_path: Path,
+                                                            capsys: pytest.CaptureFixture[str]
+                                                            ) -> None:
+    write_run(tmp_path)
+    returned = write_report(tmp_path, 8.004)  # 20 s / 8.004 s = 2.4988 -> 2.5 (unrounded wall)
+    written = json.loads((tmp_path / "report.json").read_text())
+    assert written == EXPECTED
+    assert returned == EXPECTED
+    assert list(written) == list(EXPECTED)  # the README's order of the fields
+    assert capsys.readouterr().out == (
+        "launcher: map recall 0.500, precision 0.500, collisions 1, coverage 72.7 % of the "
+        f"reachable area in 5.5 s sim (2.5x real time); report in {tmp_path / 'report.json'}\n")
+
+
+def test_a_goto_run_has_no_mission_fields(tmp_path: Path) -> None:
+    write_run(tmp_path)
+    (tmp_path / "coordinator_results.json").write_text(json.dumps({}))
+    report = evaluate_run(tmp_path)
+    assert list(report) == ["sim_time_s", "collisions", "drones", "map", "planning", "bus"]
+    assert [d["role"] for d in report["drones"]] == ["scout", "scout", "scout"]
+    assert [d["cells_scanned"] for d in report["drones"]] == [None, None, None]
+    assert report["map"] == EXPECTED["map"] and report["planning"] == EXPECTED["planning"]
+
+
+def test_a_missing_file_means_no_report(tmp_path: Path,
+                                        capsys: pytest.CaptureFixture[str]) -> None:
+    write_run(tmp_path)
+    (tmp_path / "coverage.npz").unlink()
+    assert write_report(tmp_path, 1.0) is None
+    assert not (tmp_path / "report.json").exists()
+    assert "launcher: no evaluation: " in capsys.readouterr().err
+
+
+def test_an_aborted_report_without_a_recording(tmp_path: Path) -> None:
+    report = write_aborted_report(tmp_path, "the world process failed: exit status 1", 3.456)
+    assert report == {"outcome": "aborted", "reason": "the world process failed: exit status 1",
+                      "wall_time_s": 3.46}
+    assert json.loads((tmp_path / "report.json").read_text()) == report
+
+
+def test_rewriting_keeps_the_wall_time_and_writes_figures_and_summary(tmp_path: Path) -> None:
+    write_run(tmp_path)
+    old = {**EXPECTED, "wall_time_s": 8.0, "real_time_factor": 2.49}  # as the launcher had it
+    (tmp_path / "report.json").write_text(json.dumps(old))
+    assert main([str(tmp_path)]) == 0
+    assert json.loads((tmp_path / "report.json").read_text()) == old
+    for name in ("fig1_map_paths.png", "fig2_rrt_tree.png", "coverage_time.png",
+                 "rescue_path.png", "summary.md"):
+        assert (tmp_path / name).stat().st_size > 0
+
+
+def test_rewriting_an_aborted_run_keeps_it_aborted(tmp_path: Path) -> None:
+    write_run(tmp_path)
+    old = {"outcome": "aborted", "reason": "the world process failed", "wall_time_s": 2.5}
+    (tmp_path / "report.json").write_text(json.dumps(old))
+    assert main([str(tmp_path)]) == 0
+    assert json.loads((tmp_path / "report.json").read_text()) == old
+    assert not (tmp_path / "summary.md").exists()
+
+
+def test_not_a_run_directory_exits_2(tmp_path: Path,
+                                     capsys: pytest.CaptureFixture[str]) -> None:
+    assert main([str(tmp_path / "nowhere")]) == 2
+    assert "no such directory" in capsys.readouterr().err
+    (tmp_path / "map.npz").write_bytes(b"")
+    assert main([str(tmp_path)]) == 2
+    assert capsys.readouterr().err.endswith(
+        "is not a finished run directory: no ground_truth.json, world_results.json, "
+        "coordinator_results.json\n")
+    with pytest.raises(SystemExit) as exc:
+        main([])
+    assert exc.value.code == 2
+
+
+def run_module(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "scripts.analysis.report", *args],
+                          capture_output=True, text=True, timeout=120, cwd=ROOT)
+
+
+def test_the_module_writes_the_report_of_a_run_directory(tmp_path: Path) -> None:
+    write_run(tmp_path)
+    done = run_module(str(tmp_path))
+    assert done.returncode == 0, done.stderr
+    report = json.loads((tmp_path / "report.json").read_text())
+    assert report == {k: v for k, v in EXPECTED.items()
+                      if k not in ("wall_time_s", "real_time_factor")}
+    assert "report: map recall 0.500" in done.stdout
+    assert "report: 4 figures and " in done.stdout and (tmp_path / "summary.md").exists()
+
+
+def test_the_module_exits_2_on_a_missing_directory(tmp_path: Path) -> None:
+    done = run_module(str(tmp_path / "nowhere"))
+    assert done.returncode == 2
+    assert "report: error: " in done.stderr and "nowhere" in done.stderr
