@@ -3,9 +3,9 @@ the path through the goals without stopping at each, replan when the map shows t
 skip a goal with a reason after repeated failures.
 
 A leg between goals is the straight line when the inflated map shows it free, else RRT* on a
-slice of the map (``agents.planning.plan_in_slices``), in slices between control frames: the
-drone holds where it is until a first path is ready, and the result does not depend on the wall
-clock. The path is planned ``PLAN_AHEAD_M`` ahead and extended on the move.
+slice of the map (``agents.legs``), in slices between control frames: the drone holds where it is
+until a first path is ready, and the result does not depend on the wall clock. The path is
+planned ``agents.legs.PLAN_AHEAD_M`` ahead and extended on the move.
 """
 
 from __future__ import annotations
@@ -20,21 +20,19 @@ from enum import StrEnum
 import numpy as np
 
 from agents.follow import Follower, densify_marked, follow_step
-from agents.passing import straighten_through
-from agents.planning import Plan, Point, Tree, path_length, plan_in_slices
-from agents.shortest import shortest_path
+from agents.legs import Legs, Mark, plan_legs
+from agents.planning import Plan
+from agents.tree import Point
 from common.config import PlanningConfig
 from common.control import Setpoint
+from common.geometry import path_length
 from common.occupancy import BlockedGrid, nearest_free
 
 log = logging.getLogger(__name__)
 START_ESCAPE_M = 1.0  # a drone inside an inflated obstacle first moves to free ground this near
 JOIN_MARGIN_M = 0.5  # beyond the braking distance: where a new path may leave the old one
-PLAN_AHEAD_M = 12.0  # a planning job stops adding legs once the path is this long
-STRAIGHT_TRIES = 12  # points per ring tried around a goal for a straight leg to it
 EXTEND_BELOW_M = 6.0  # path left [m] below which the next legs are planned on the move
 REST_MPS = 0.05  # a paused drone slower than this on its cut path is at rest
-STRAIGHTEN_RADIUS_FACTOR = 1.5  # a straightened path passes a goal this many pass radii near
 
 
 class NavState(StrEnum):
@@ -42,26 +40,6 @@ class NavState(StrEnum):
     FOLLOWING = "following"
     ARRIVED = "arrived"  # every goal passed, at least one of them reached
     UNREACHABLE = "unreachable"  # every goal given up
-
-
-@dataclass(frozen=True)
-class Mark:
-    """Goal ``goal`` is passed when the drone passes vertex ``row`` of the path; ``reason`` is
-    why it was given up instead (empty when it is reached)."""
-
-    goal: int
-    row: int
-    reason: str = ""
-
-
-@dataclass
-class _Legs:
-    """What a planning job produced: a polyline from its start and the marks on it (rows are
-    vertices of the polyline), and the next goal still to plan."""
-
-    path: list[Point]
-    marks: list[Mark]
-    next_goal: int
 
 
 @dataclass
@@ -93,7 +71,7 @@ class Navigator:
     first_path_m: float | None = None  # length of the first path accepted
     _grid: BlockedGrid | None = None  # what paths are checked against
     _plan_grid: BlockedGrid | None = None  # what paths are planned on: a little more inflated
-    _job: Generator[None, None, _Legs] | None = None
+    _job: Generator[None, None, Legs] | None = None
     _job_join: int | None = None  # the job continues the path from this vertex (else anew)
     _job_start: Point = (0.0, 0.0)
     _replan: bool = False  # replan on the move: the path is blocked far ahead
@@ -139,7 +117,7 @@ class Navigator:
         if not blocked:
             return
         self.replans += 1
-        ahead = float(np.linalg.norm(np.diff(rest[:blocked[0] + 1], axis=0), axis=1).sum())
+        ahead = path_length(rest[:blocked[0] + 1])
         log.info("path to goal %d blocked %.1f m ahead: replanning", self.passed, ahead)
         self._job = None
         if ahead <= self.join_distance(f) + JOIN_MARGIN_M:
@@ -278,7 +256,8 @@ class Navigator:
                                  f"{START_ESCAPE_M} m")
             return
         self._job_start, self._job_join = start, join
-        self._job = self._plan_legs(grid, start, first, self._now)
+        self._job = plan_legs(grid, self._grid, start, self.goals, first, self.params, self.rng,
+                              self._now, self.pass_radius, self.any_angle, self)
 
     def _give_up(self, first: int, why: str) -> None:
         """No path can start: give up every goal from ``first`` on."""
@@ -289,109 +268,7 @@ class Navigator:
         self.state = NavState.ARRIVED if self.reached else NavState.UNREACHABLE
         log.warning("giving up goals %d..%d: %s", first, len(self.goals) - 1, why)
 
-    def _plan_legs(self, grid: BlockedGrid, start: Point, first: int,
-                   clock) -> Generator[None, None, _Legs]:
-        """Plan legs from ``start`` through goals ``first``... until ``PLAN_AHEAD_M`` of path or
-        the last goal; a goal with no path after ``max_attempts`` attempts is given up."""
-        p = self.params
-        path, marks, cur, length = [start], [], start, 0.0
-        k = first
-        while k < len(self.goals) and length < PLAN_AHEAD_M:
-            goal = nearest_free(grid, *self.goals[k], p.goal_shift_m)
-            if goal is not None and not grid.segment_free(*cur, *goal):
-                goal = self._straight_goal(grid, cur, self.goals[k]) or goal
-            leg = None
-            why = (f"the goal is inside obstacles with no free ground within {p.goal_shift_m} m"
-                   if goal is None else "")
-            if goal is not None and grid.segment_free(*cur, *goal):
-                leg = [cur, goal]
-                self.plans.append(Plan(leg, math.dist(cur, goal), 0, 1, 0, Tree()))
-            elif goal is not None and self.any_angle:
-                t0 = time.thread_time()  # on the checked map: the shortest path hugs it
-                check = self._grid if self._grid is not None and not self._grid.blocked(*cur) \
-                    and not self._grid.blocked(*goal) else grid
-                leg = shortest_path(check, cur, goal)
-                self.planning_ms.append(1e3 * (time.thread_time() - t0))
-                if leg is not None:
-                    self.plans.append(Plan(leg, path_length(leg), 0, len(leg), 0, Tree()))
-                    log.info("shortest leg to goal %d: %.2f m: %s", k, path_length(leg),
-                             [(round(x, 2), round(y, 2)) for x, y in leg])
-                else:
-                    why = "no path on the map: enclosed by obstacles"
-            elif goal is not None:
-                pad = p.slice_padding_m
-                for attempt in range(1, p.max_attempts + 1):
-                    box = (min(cur[0], goal[0]) - pad, min(cur[1], goal[1]) - pad,
-                           max(cur[0], goal[0]) + pad, max(cur[1], goal[1]) + pad)
-                    result = yield from self._timed(plan_in_slices(
-                        grid.window(*box), cur, goal, self.rng, p, clock))
-                    if result is not None:
-                        self.plans.append(result)
-                        log.info("leg to goal %d: %.1f m, %d iterations: %s", k, result.length,
-                                 result.iterations, [(round(x, 2), round(y, 2))
-                                                     for x, y in result.path])
-                        leg = result.path
-                        break
-                    self.attempts = attempt
-                    log.info("planning to goal %d failed (attempt %d)", k, attempt)
-                    pad = pad * 2 + p.slice_padding_m  # a bigger slice
-                if leg is None:
-                    why = f"no path found within the planning budget ({p.max_attempts} attempts)"
-            if leg is None:
-                marks.append(Mark(k, len(path) - 1, why))
-                self.reason = why
-                log.warning("giving up goal %d %s: %s", k, self.goals[k], why)
-            else:
-                length += sum(math.dist(a, b) for a, b in zip(leg, leg[1:]))
-                path += leg[1:]
-                marks.append(Mark(k, len(path) - 1))
-                cur = leg[-1]
-            k += 1
-        if self.pass_radius > 0:
-            path, marks = self._straighten(grid, path, marks)
-        return _Legs(path, marks, k)
-
-    def _straighten(self, grid: BlockedGrid, path: list[Point],
-                    marks: list[Mark]) -> tuple[list[Point], list[Mark]]:
-        """``path`` without the bends at goals that a straight line passes near enough: within
-        ``pass_radius`` of the goal itself (a goal moved off blocked ground, or given up, keeps
-        its vertex)."""
-        r = STRAIGHTEN_RADIUS_FACTOR * self.pass_radius
-        near = {}
-        for m in marks:
-            goal, row = self.goals[m.goal], path[m.row]
-            near[m.row] = (goal, r) if not m.reason and math.dist(goal, row) <= r else (row, 0.0)
-        straight, rows = straighten_through(grid, path, near)
-        return straight, [replace(m, row=rows[m.row]) for m in marks]
-
-    def _straight_goal(self, grid: BlockedGrid, cur: Point, goal: Point) -> Point | None:
-        """A point within ``pass_radius`` of ``goal`` that ``cur`` sees in a straight line
-        (the nearest such of a few rings around it), or None."""
-        for r in (0.5 * self.pass_radius, self.pass_radius):
-            if r <= 0:
-                continue
-            angles = np.arange(STRAIGHT_TRIES) * (2 * math.pi / STRAIGHT_TRIES)
-            for a in angles:
-                x, y = goal[0] + r * math.cos(a), goal[1] + r * math.sin(a)
-                if not grid.blocked(x, y) and grid.segment_free(*cur, x, y):
-                    return x, y
-        return None
-
-    def _timed(self, job: Generator[None, None, Plan | None]
-               ) -> Generator[None, None, Plan | None]:
-        """Run ``job``, adding up the CPU time of its slices into ``planning_ms``."""
-        spent = 0.0
-        while True:
-            t0 = time.thread_time()
-            try:
-                next(job)
-            except StopIteration as done:
-                self.planning_ms.append(1e3 * (spent + time.thread_time() - t0))
-                return done.value
-            spent += time.thread_time() - t0
-            yield
-
-    def _accept(self, legs: _Legs, xy: np.ndarray) -> None:
+    def _accept(self, legs: Legs, xy: np.ndarray) -> None:
         f, join = self._follower, self._job_join
         if join is not None and (f is None or f.near >= join):
             self._replan = True  # the drone is past the join meanwhile: plan again from here

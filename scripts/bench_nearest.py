@@ -18,7 +18,7 @@ import networkx as nx
 import numpy as np
 from scipy.spatial import cKDTree
 
-from agents.planning import Tree
+from agents.tree import Tree
 
 
 def main(argv: list[str] | None = None) -> int:

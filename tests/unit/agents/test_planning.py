@@ -14,8 +14,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from agents import planning
-from agents.planning import Tree, plan
+from agents import tree as tree_index
+from agents.planning import plan
+from agents.tree import Tree
 from common.config import ForestConfig, load_config
 from common.grid import GridGeometry
 from common.occupancy import blocked_from_circles, nearest_free
@@ -115,7 +116,7 @@ def test_the_tree_index_agrees_with_brute_force(small: bool, nodes, later, queri
                                                  radius: float) -> None:
     """Near sets, single and batched nearest nodes as a scan of all nodes gives them, through
     every path of the index (buckets, scans, the KD-tree with nodes added since)."""
-    with mock.patch.multiple(planning, **SMALL_INDEX) if small else contextlib.nullcontext():
+    with mock.patch.multiple(tree_index, **SMALL_INDEX) if small else contextlib.nullcontext():
         _check_index(nodes, later, queries, cell, radius)
 
 
