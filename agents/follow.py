@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from common.control import Setpoint
+from common.geometry import path_length
 
 CUT_M = 0.1  # how far the chord flown may stray from the path where it cuts a corner
 CORNER_DRIFT_M = 0.1  # how far the drone may drift outwards while turning at a corner
@@ -126,7 +127,7 @@ class Follower:
 
     def remaining(self, xy: np.ndarray) -> float:
         """Distance [m] left: to the target vertex, then along the path to its end."""
-        tail = np.linalg.norm(np.diff(self.path[self.target:], axis=0), axis=1).sum()
+        tail = path_length(self.path[self.target:])
         return float(np.linalg.norm(self.path[self.target] - xy) + tail)
 
 

@@ -27,6 +27,7 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from common.geometry import path_length
 from common.occupancy import BlockedGrid
 
 Point = tuple[float, float]
@@ -66,13 +67,6 @@ def _steps() -> tuple[tuple[int, int, float, tuple[tuple[int, int], ...]], ...]:
 
 
 STEPS = _steps()
-
-
-def path_length(path: list[Point]) -> float:
-    """Length [m] of a polyline."""
-    if len(path) < 2:
-        return 0.0
-    return float(np.hypot(*np.diff(np.asarray(path, float), axis=0).T).sum())
 
 
 def ellipse_box(a: Point, b: Point, length: float) -> tuple[float, float, float, float]:

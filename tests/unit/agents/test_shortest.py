@@ -15,7 +15,8 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from agents import shortest
-from agents.shortest import cell_route, path_length, shortest_path
+from agents.shortest import cell_route, shortest_path
+from common.geometry import path_length
 from common.grid import GridGeometry
 from common.occupancy import BlockedGrid, blocked_from_circles
 
@@ -169,28 +170,31 @@ def test_a_long_detour_beyond_the_first_windows_is_still_the_shortest(monkeypatc
     assert shortest_path(grid, start, goal) == path
 
 
-@settings(max_examples=15, deadline=None)
-@given(seed=st.integers(0, 10_000))
+@pytest.mark.parametrize("seed", [3, 4, 6, 7, 9, 10, 14, 15])
 def test_the_search_windows_do_not_change_the_cell_path_length(seed: int) -> None:
+    """Forests (chosen) whose ends are free, with no straight line between them and a cell
+    route within the first, tight window: the window's route is as short as the whole grid's."""
     grid = blocked_from_circles(GridGeometry(12.0, 12.0, 0.1), random_discs(seed, 12.0, 40),
                                 0.25)
     start, goal = (1.0, 1.0), (11.0, 10.0)
-    if grid.blocked(*start) or grid.blocked(*goal):
-        return
+    assert not grid.blocked(*start) and not grid.blocked(*goal)
+    assert not grid.segment_free(*start, *goal)
     whole = cell_route(grid, start, goal, math.inf)
-    limit = 1.05 * math.dist(start, goal) + 1.0
-    window = cell_route(grid, start, goal, limit)
-    if window is not None:
-        assert path_length(window) == pytest.approx(path_length(whole), abs=1e-9)
+    window = cell_route(grid, start, goal, 1.05 * math.dist(start, goal) + 1.0)
+    assert whole is not None and window is not None
+    assert path_length(window) == pytest.approx(path_length(whole), abs=1e-9)
 
 
-def test_a_windowed_grid_keeps_the_path_inside_its_box() -> None:
-    grid = blocked_from_circles(GridGeometry(20.0, 20.0, 0.1), random_discs(3, 20.0, 80), 0.25)
+@pytest.mark.parametrize("seed", [0, 1, 3, 4])
+def test_a_windowed_grid_keeps_the_path_inside_its_box(seed: int) -> None:
+    """Forests (chosen) where both ends are free and no straight line joins them."""
+    grid = blocked_from_circles(GridGeometry(20.0, 20.0, 0.1), random_discs(seed, 20.0, 80),
+                                0.25)
     box = (4.07, 3.97, 15.06, 14.94)  # not on cell edges
     local = grid.window(*box)
     start, goal = (4.08, 3.98), (15.055, 14.935)  # their cells' centres lie outside the box
-    if local.blocked(*start) or local.blocked(*goal):
-        pytest.skip("the ends fall on trunks for this forest")
+    assert not local.blocked(*start) and not local.blocked(*goal)
+    assert not local.segment_free(*start, *goal)
     path = shortest_path(local, start, goal)
     assert path is not None
     assert_valid(local, path, start, goal)
