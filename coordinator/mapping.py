@@ -4,21 +4,29 @@ A cell's log-odds is ``clip(hits * log_odds_hit + misses * log_odds_miss, min, m
 from the totals, so the map does not depend on the order in which reports arrive (clamping each
 update as it comes would). Cells never observed are unknown; free and occupied follow from
 thresholds on the log-odds. ``trace_beams`` is the pure ray tracer; ``OccupancyGrid`` owns the
-counts and is mutated only through ``integrate``.
+counts and is mutated only through ``integrate``; ``SharedMap`` is the grid with what its
+replicas were sent of it (numbered map updates, and the snapshot a late joiner asks for).
 """
 
 from __future__ import annotations
+
+import zlib
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from common.config import MapConfig
 from common.grid import Cell, GridGeometry
+from common.messages import COORDINATOR, MapSnapshot, MapUpdate, ObstacleReport
 
 SAMPLES_PER_CELL = 2  # points sampled per cell length along each beam
 ONE = np.uint32(1)
 
 
-def trace_beams(geometry: GridGeometry, origin_xy: np.ndarray, ends_xy: np.ndarray,
+def trace_beams(geometry: GridGeometry, origin_xy: Sequence[float] | np.ndarray,
+                ends_xy: np.ndarray,
                 hits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(cells hit, cells passed through) as flat indices inside the area: the end cell of every
     beam that hit (unique), and each beam's cells before its end, once per beam (a cell crossed
@@ -75,3 +83,78 @@ class OccupancyGrid:
         out[seen & (value > self.params.occupied_above)] = Cell.OCCUPIED
         out[seen & (value < self.params.free_below)] = Cell.FREE
         return out
+
+
+@dataclass
+class SharedMap:
+    """The coordinator's map ``grid`` and what its replicas hold: the ``published`` state of
+    each cell as of map update ``seq``; ``update_bytes`` counts the cell and state bytes sent.
+    ``dirty`` marks the cells merged into since the last update; it is derived, so a pickle (the
+    journal's snapshot) leaves it out and an unpickled map rebuilds it."""
+
+    grid: OccupancyGrid
+    published: np.ndarray
+    seq: int = 0
+    update_bytes: int = 0
+    dirty: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        self.resync()
+
+    @classmethod
+    def empty(cls, geometry: GridGeometry, params: MapConfig) -> SharedMap:
+        grid = OccupancyGrid(geometry, params)
+        return cls(grid, grid.states())
+
+    @property
+    def geometry(self) -> GridGeometry:
+        return self.grid.geometry
+
+    def merge(self, report: ObstacleReport) -> None:
+        """Count the beams of one (valid) obstacle report."""
+        hit, passed = trace_beams(self.geometry, report.origin, report.end_array,
+                                  report.hit_array)
+        self.grid.integrate(hit, passed)
+        self.dirty[hit] = True
+        self.dirty[passed] = True
+
+    def take_update(self, sim_time: float) -> MapUpdate | None:
+        """The next map update at ``sim_time`` [s]: the cells whose state changed since the
+        last one, now counted as published (None, and nothing counted, if none changed)."""
+        cells = np.flatnonzero(self.dirty)
+        self.dirty[cells] = False
+        now = self.grid.states(cells)
+        changed = now != self.published[cells]
+        if not changed.any():
+            return None
+        cells, now = cells[changed], now[changed]
+        self.published[cells] = now
+        self.seq += 1
+        update = MapUpdate(COORDINATOR, self.seq, sim_time, cells.astype("<u4").tobytes(),
+                           now.astype(np.uint8).tobytes())
+        self.update_bytes += len(update.cells) + len(update.states)
+        return update
+
+    def apply(self, update: MapUpdate) -> None:
+        """Take an update this map sent before (replayed from the journal) as published."""
+        self.published[update.cell_array] = update.state_array
+        self.seq = update.seq
+
+    def resync(self) -> None:
+        """Mark dirty exactly the cells whose state the replicas lack."""
+        self.dirty = self.grid.states() != self.published
+
+    def snapshot(self) -> MapSnapshot:
+        """The whole published map, as of update ``seq``."""
+        ny, nx = self.geometry.shape
+        return MapSnapshot(COORDINATOR, self.seq, nx, ny, self.geometry.resolution_m,
+                           zlib.compress(self.published.tobytes(), 6))
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        del state["dirty"]
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self.resync()

@@ -14,6 +14,16 @@ from common.messages import AgentStatus, ObstacleReport, PersonReport
 from coordinator.node import CoordinatorNode
 
 
+class ManualClock:
+    """A coordinator's clock that moves only when the test says so [s]."""
+
+    def __init__(self, t: float = 100.0) -> None:
+        self.t = t
+
+    def __call__(self) -> float:
+        return self.t
+
+
 def wait_until(condition, timeout: float = 5.0) -> None:
     deadline = time.monotonic() + timeout
     while not condition() and time.monotonic() < deadline:
@@ -25,7 +35,7 @@ def test_a_new_coordinator_recovers_what_the_crashed_one_knew(make_bus, mission,
     cfg = load_config(None, {"name": mission, "drones": 1, "rescuers": 0,
                              "forest.width_m": 12.0, "forest.height_m": 12.0})
     journal = tmp_path / "journal"
-    first = CoordinatorNode(cfg, make_bus("coordinator"), journal=journal)
+    first = CoordinatorNode(cfg, make_bus("coordinator"), journal=journal, clock=ManualClock())
     agent = make_bus("agent")
     keys = agent.keys
     first.dispatcher.start(0.0, ["d1"])  # scanning, as after the scout appeared
@@ -42,17 +52,21 @@ def test_a_new_coordinator_recovers_what_the_crashed_one_knew(make_bus, mission,
     pubs[keys.drone_person("d1")].put(encode(PersonReport("d1", 96, 2.0, (7.5, 7.5, 0.2))))
     deadline = time.monotonic() + 5.0
     while time.monotonic() < deadline and not (first.reports["d1"] and first.dispatcher.persons
-                                               and first.seq):
+                                               and first.state.map.seq):
         first.step(0.05)
-        first.sim_time = max(first.sim_time, 2.5)  # past the map update's due time
-    assert first.reports["d1"] == 1 and first.seq >= 1 and len(first.dispatcher.persons) == 1
+        first.state.sim_time = max(first.sim_time, 2.5)  # past the map update's due time
+    assert first.reports["d1"] == 1 and first.state.map.seq >= 1
+    assert len(first.dispatcher.persons) == 1
     scanned = first.coverage.count(CellStatus.SCANNED)
     assert scanned == 3
     # the first one "crashes" here: it never closes its journal
-    second = CoordinatorNode(cfg, make_bus("coordinator-2"), journal=journal, recover=True)
+    clock = ManualClock()
+    second = CoordinatorNode(cfg, make_bus("coordinator-2"), journal=journal, recover=True,
+                             clock=clock)
     assert np.array_equal(second.grid.hits, first.grid.hits)
     assert np.array_equal(second.grid.misses, first.grid.misses)
-    assert np.array_equal(second.published, first.published) and second.seq == first.seq
+    assert np.array_equal(second.state.map.published, first.state.map.published)
+    assert second.state.map.seq == first.state.map.seq
     assert np.array_equal(second.coverage.status, first.coverage.status)
     assert second.coverage.scanned_by == first.coverage.scanned_by
     assert [p.record() for p in second.dispatcher.persons] == \
@@ -63,6 +77,6 @@ def test_a_new_coordinator_recovers_what_the_crashed_one_knew(make_bus, mission,
     assert second.recovered["snapshot"] == 1 and second.recovered["report"] == 1
     # d1 had no liveliness token here: once the grace is over it counts as lost, its cells
     # go back to the pool
-    second._recovered_at -= 10.0
+    clock.t += 10.0
     second.step(0.0)
     assert second.dispatcher.tracks["d1"].lost
