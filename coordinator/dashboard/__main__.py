@@ -14,7 +14,7 @@ import argparse
 import queue
 import sys
 import threading
-import time
+from collections.abc import Callable
 from typing import Protocol, TextIO
 
 from rich.console import Console
@@ -22,9 +22,10 @@ from rich.live import Live
 
 from common.bus import Bus, BusConfig, add_bus_arguments, bus_config_from_args
 from common.cli import add_mission_arguments, start_process
+from common.clock import WALL_CLOCK, Clock
 from common.config import MissionConfig
 from common.inbox import drain
-from common.keys import Keys
+from common.keys import AGENT_ROLE, Keys
 from common.messages import (
     AgentStatus,
     DroneState,
@@ -44,12 +45,16 @@ SNAPSHOT_TIMEOUT_S = 1.0  # wall s to wait for the coordinator's map snapshot at
 Inbox = queue.SimpleQueue[tuple]
 
 
-def listen(bus: Bus, inbox: Inbox) -> None:
-    """Subscribe to everything the dashboard shows; the callbacks only stamp and enqueue."""
+def listen(bus: Bus, inbox: Inbox, clock: Clock = WALL_CLOCK) -> None:
+    """Subscribe to everything the dashboard shows; the callbacks only stamp (with ``clock``)
+    and enqueue."""
     keys = bus.keys
 
     def sink(key: str, msg: object) -> None:
-        inbox.put(("msg", time.monotonic(), key, msg))
+        inbox.put(("msg", clock(), key, msg))
+
+    def presence(role: str) -> Callable[[str, bool], None]:
+        return lambda node, up: inbox.put(("alive", clock(), role, node, up))
 
     for key_expr, cls in ((keys.mission_status, MissionStatus),
                           (keys.mission_event, MissionEvent),
@@ -59,9 +64,8 @@ def listen(bus: Bus, inbox: Inbox) -> None:
                           (keys.world_event, WorldEvent)):
         bus.subscribe(key_expr, cls, sink)
     # watch_alive hands over only the node id: one watch per role keeps the role
-    for role in ("agent", *PROCESS_ROLES):
-        bus.watch_alive(keys.all_alive(role), lambda node, up, role=role: inbox.put(
-            ("alive", time.monotonic(), role, node, up)))
+    for role in (AGENT_ROLE, *PROCESS_ROLES):
+        bus.watch_alive(keys.all_alive(role), presence(role))
 
 
 def ingest(state: DashboardState, items: list[tuple]) -> None:
@@ -119,36 +123,36 @@ class PlainScreen:
 
 def run(cfg: MissionConfig, bus_cfg: BusConfig, stop: threading.Event, rate_hz: float = 2.0,
         plain: bool = False, plain_every_s: float = 5.0, linger_s: float = 2.0,
-        out: TextIO | None = None) -> int:
-    """Show mission ``cfg`` until ``linger_s`` wall s after its end (``EXIT_OK``) or until
-    ``stop`` is set (``EXIT_INTERRUPTED``)."""
+        out: TextIO | None = None, clock: Clock = WALL_CLOCK) -> int:
+    """Show mission ``cfg`` until ``linger_s`` wall s (of ``clock``) after its end
+    (``EXIT_OK``) or until ``stop`` is set (``EXIT_INTERRUPTED``)."""
     out = out or sys.stdout
     state = DashboardState(cfg)
     inbox: Inbox = queue.SimpleQueue()
     period = 1.0 / rate_hz
     with Bus(bus_cfg, Keys(cfg.name), "dashboard") as bus:
-        listen(bus, inbox)
+        listen(bus, inbox, clock)
         snapshot = bus.query(bus.keys.map_snapshot, MapSnapshot, timeout=SNAPSHOT_TIMEOUT_S)
         if snapshot is not None:
-            state.on_message(bus.keys.map_snapshot, snapshot, time.monotonic())
+            state.on_message(bus.keys.map_snapshot, snapshot, clock())
         screen: Screen = (PlainScreen(out, plain_every_s) if plain
                           else LiveScreen(Console(file=out)))
         outcome = EXIT_INTERRUPTED
-        next_tick = time.monotonic()
+        next_tick = clock()
         try:
             while not stop.is_set():
                 ingest(state, drain(inbox, 0))
                 state.bus_rejects = sum(bus.dropped.values())
-                now = time.monotonic()
+                now = clock()
                 if state.finished_wall_s is not None and now - state.finished_wall_s >= linger_s:
                     outcome = EXIT_OK
                     break
                 screen.show(state, now)
                 next_tick = max(next_tick + period, now)
-                stop.wait(next_tick - time.monotonic())
+                stop.wait(next_tick - clock())
         finally:
             ingest(state, drain(inbox, 0))
-            screen.close(state, time.monotonic())
+            screen.close(state, clock())
     return outcome
 
 

@@ -3,7 +3,8 @@
 ``DashboardState`` is fed decoded messages (``on_message``) and liveliness changes
 (``on_alive``), each with the wall time [s, any monotonic origin] it arrived at; it never reads
 a clock. Everything it shows is derived from those inputs: sim time [s], real-time factor,
-coverage and its ETA, one ``DroneRow`` per configured drone, the shared map as a uint8
+coverage and its ETA, one ``DroneRow`` per configured drone (each followed by a
+``coordinator.dashboard.drones.DroneTrack``), the shared map as a uint8
 ``common.grid.Cell`` grid, the persons found and a bounded log of event lines.
 
 Positions are metres in the world frame, origin at the base corner (0, 0), x east, y north.
@@ -21,8 +22,10 @@ import numpy as np
 
 from common.config import MissionConfig
 from common.grid import GridGeometry
+from common.keys import AGENT_ROLE
 from common.messages import (
-    AgentMode,
+    COORDINATOR,
+    WORLD,
     AgentStatus,
     DroneState,
     EventKind,
@@ -35,36 +38,14 @@ from common.messages import (
     WorldEvent,
 )
 from common.replica import MapReplica
+from coordinator.dashboard.drones import DroneRow, DroneTrack, Link, Role
 
-STALE_AFTER_S = 2.0  # wall s without a drone state before its link counts as stale
-TRAIL_EVERY_S = 0.5  # sim s between trail points ...
-TRAIL_STEP_M = 0.1  # ... that lie this far apart at least: a hovering or landed drone adds none
-TRAIL_POINTS = 60  # a scout's trail: the last 30 sim s
-RESCUE_TRAIL_POINTS = 240  # a rescue drone's trail: its whole way to a person, usually
 EVENT_LINES = 200
 RTF_WINDOW_S = 10.0  # wall s over which the real-time factor is measured
 RTF_SAMPLE_EVERY_S = 0.1  # wall s between (wall, sim) samples
 SCAN_RATE_WINDOW_S = 30.0  # sim s over which the scan rate (for the ETA) is measured
 MIN_RATE_SPAN_S = 2.0  # sim s of samples needed before a rate is given
-AIRBORNE = frozenset({AgentMode.TAKEOFF, AgentMode.FLYING, AgentMode.HOLDING,
-                      AgentMode.LANDING, AgentMode.DELIVERING})
-PROCESS_ROLES = ("world", "coordinator")  # liveliness roles shown besides the agents'
-
-
-class Role(StrEnum):
-    SCOUT = "scout"
-    RESCUE = "rescue"
-
-
-class Link(StrEnum):
-    """How the dashboard hears a drone."""
-
-    UNSEEN = "-"  # neither a liveliness token nor a state yet
-    ALIVE = "alive"
-    STALE = "stale"  # no state for more than STALE_AFTER_S wall s
-    SILENT = "silent"  # the world stopped waiting for its agent (agent_silent, not back yet)
-    LOST = "lost"  # its agent's liveliness token went away during the mission
-    LEFT = "left"  # ... after the mission ended: it just exited
+PROCESS_ROLES = (WORLD, COORDINATOR)  # liveliness roles shown besides the agents'
 
 
 class PersonStatus(StrEnum):
@@ -93,54 +74,6 @@ class PersonMark:
     status: PersonStatus = PersonStatus.FOUND
 
 
-@dataclass(slots=True)
-class DroneTrack:
-    """The newest of what one drone's messages said, and its recent trail."""
-
-    drone_id: str
-    role: Role
-    index: int  # in the config's order of its role, from 0
-    trail: deque[tuple[float, float]]
-    state: DroneState | None = None
-    state_wall_s: float | None = None
-    status: AgentStatus | None = None
-    replans: int | None = None
-    token: bool | None = None  # liveliness: None before any news
-    silent: bool = False
-    rescuing: bool = False  # a scout sent to a person (no rescue drone left)
-    next_trail_sim_s: float = -math.inf
-
-
-@dataclass(frozen=True, slots=True)
-class DroneRow:
-    """One drone as the dashboard shows it: positions [m; world], altitude [m], horizontal
-    speed [m/s], the coverage cell (column, row) under it, cells it scanned."""
-
-    drone_id: str
-    role: Role
-    index: int  # in the config's order of its role, from 0
-    marker: str
-    mode: str
-    x: float | None
-    y: float | None
-    altitude: float | None
-    speed: float | None
-    cell: tuple[int, int] | None
-    cells_done: int | None
-    replans: int | None
-    link: Link
-    failsafe: bool
-    rescuing: bool
-
-
-def drone_marker(role: Role, index: int) -> str:
-    """The drone's one-character map marker: scouts 1..9 then a..z, rescue drones R, S, ..."""
-    if role is Role.RESCUE:
-        return "RSTUVWXYZ"[index] if index < 9 else "?"
-    digits = "123456789abcdefghijklmnopqrstuvwxyz"
-    return digits[index] if index < len(digits) else "?"
-
-
 @dataclass
 class DashboardState:
     """The dashboard's model of mission ``cfg``; feed it with ``on_message`` and ``on_alive``."""
@@ -166,10 +99,9 @@ class DashboardState:
                                           cfg.coverage.cell_m)
         self.map = MapReplica(self.map_geometry)
         self.drones: dict[str, DroneTrack] = {}
-        for role, ids, points in ((Role.SCOUT, cfg.drone_ids, TRAIL_POINTS),
-                                  (Role.RESCUE, cfg.rescuer_ids, RESCUE_TRAIL_POINTS)):
+        for role, ids in ((Role.SCOUT, cfg.drone_ids), (Role.RESCUE, cfg.rescuer_ids)):
             for i, d in enumerate(ids):
-                self.drones[d] = DroneTrack(d, role, i, deque(maxlen=points))
+                self.drones[d] = DroneTrack.of(d, role, i)
         self.events: deque[EventLine] = deque(maxlen=self.event_lines)
         self.persons: dict[int, PersonMark] = {}
         self.drone_cells: dict[str, int] = {}
@@ -196,7 +128,7 @@ class DashboardState:
 
     def on_alive(self, role: str, node_id: str, present: bool, wall_s: float) -> None:
         """A liveliness token ``alive/<role>/<node_id>`` appeared (``present``) or went away."""
-        if role != "agent":
+        if role != AGENT_ROLE:
             if self.processes.get(role) and not present:
                 self._log(self.sim_time, "link",
                           f"{role} gone" if node_id == role else f"{role} {node_id} gone")
@@ -272,28 +204,26 @@ class DashboardState:
         return None if not rate or rate <= 0 else left / rate
 
     def link(self, drone_id: str, now_wall_s: float) -> Link:
-        track = self.drones[drone_id]
-        if track.token is False:
-            return Link.LEFT if self.is_final or self.world_stopped else Link.LOST
-        if track.silent:
-            return Link.SILENT
-        if track.state_wall_s is not None:
-            return Link.STALE if now_wall_s - track.state_wall_s > STALE_AFTER_S else Link.ALIVE
-        return Link.ALIVE if track.token else Link.UNSEEN
+        return self.drones[drone_id].link(now_wall_s, self.is_final or self.world_stopped)
 
     def rows(self, now_wall_s: float) -> list[DroneRow]:
         """Every configured drone, scouts first, as of ``now_wall_s``."""
-        return [self._row(t, now_wall_s) for t in self.drones.values()]
+        ended = self.is_final or self.world_stopped
+        rows = []
+        for t in self.drones.values():
+            cell = None if t.state is None else self.cell_of(*t.state.position[:2])
+            done = self.drone_cells.get(t.drone_id) if t.role is Role.SCOUT else None
+            rows.append(t.row(now_wall_s, ended, cell, done))
+        return rows
 
     def airborne(self) -> int:
         """Drones whose agent reports an airborne mode (take-off to landing)."""
-        return sum(1 for t in self.drones.values()
-                   if t.status is not None and t.status.mode in AIRBORNE)
+        return sum(1 for t in self.drones.values() if t.airborne)
 
     def dropped_by(self) -> dict[str, int]:
         """Invalid messages dropped so far, as the coordinator's and each agent's statuses say
         (each counts its own, per key, in the report's ``bus.dropped``)."""
-        out = {"coordinator": self.status.dropped if self.status is not None else 0}
+        out = {COORDINATOR: self.status.dropped if self.status is not None else 0}
         out.update({d: t.status.dropped for d, t in self.drones.items() if t.status is not None})
         return out
 
@@ -341,31 +271,15 @@ class DashboardState:
 
     def _on_state(self, msg: DroneState, wall_s: float) -> None:
         track = self._track(msg.drone_id)
-        if track is None:
-            return
-        if track.state is not None and msg.frame < track.state.frame:
-            return
-        track.state, track.state_wall_s = msg, wall_s
-        if msg.sim_time >= track.next_trail_sim_s:
-            x, y = msg.position[0], msg.position[1]
-            last = track.trail[-1] if track.trail else None
-            if last is None or math.hypot(x - last[0], y - last[1]) >= TRAIL_STEP_M:
-                track.trail.append((x, y))
-            track.next_trail_sim_s = msg.sim_time + TRAIL_EVERY_S
-        self._advance(msg.sim_time, wall_s)
+        if track is not None and track.on_state(msg, wall_s):
+            self._advance(msg.sim_time, wall_s)
 
     def _on_status(self, msg: AgentStatus, wall_s: float) -> None:
         track = self._track(msg.sender)
         if track is None:
             return
-        if track.replans is not None and msg.replans > track.replans:
-            more = msg.replans - track.replans
-            self._log(msg.sim_time, "replanned",
-                      f"{msg.sender} replanned" + (f" {more} times" if more > 1 else "")
-                      + f" ({msg.replans} so far)" + (f": {msg.detail}" if msg.detail else ""))
-        track.replans = msg.replans if track.replans is None else max(track.replans,
-                                                                      msg.replans)
-        track.status = msg
+        if line := track.on_status(msg):
+            self._log(msg.sim_time, "replanned", line)
         self._advance(msg.sim_time, wall_s)
 
     def _on_mission_status(self, msg: MissionStatus, wall_s: float) -> None:
@@ -474,17 +388,3 @@ class DashboardState:
 
     def _log(self, sim_time: float, kind: str, text: str) -> None:
         self.events.append(EventLine(sim_time, str(kind), text))
-
-    def _row(self, t: DroneTrack, now_wall_s: float) -> DroneRow:
-        s = t.state
-        x = y = z = speed = None
-        cell = None
-        if s is not None:
-            x, y, z = s.position
-            speed = math.hypot(s.velocity[0], s.velocity[1])
-            cell = self.cell_of(x, y)
-        done = self.drone_cells.get(t.drone_id) if t.role is Role.SCOUT else None
-        return DroneRow(t.drone_id, t.role, t.index, drone_marker(t.role, t.index),
-                        t.status.mode if t.status is not None else "-", x, y, z, speed, cell,
-                        done, t.replans, self.link(t.drone_id, now_wall_s),
-                        bool(s is not None and s.failsafe), t.rescuing)

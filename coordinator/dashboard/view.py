@@ -22,13 +22,9 @@ from rich.table import Table
 from rich.text import Text
 
 from common.grid import Cell
-from coordinator.dashboard.state import (
-    DashboardState,
-    DroneRow,
-    Link,
-    PersonStatus,
-    Role,
-)
+from common.messages import COORDINATOR, WORLD
+from coordinator.dashboard.drones import DroneRow, Link, Role
+from coordinator.dashboard.state import DashboardState, PersonStatus
 
 HEADER_LINES = 3
 BAR_LINES = 1
@@ -128,7 +124,7 @@ def header(state: DashboardState, now_wall_s: float) -> Panel:
         f"  RTF {_num(state.rtf(now_wall_s), 2)}x",
         f"  persons {found} found / {served} served",
         f"  flying {state.airborne()}/{len(state.drones)}", no_wrap=True, overflow="ellipsis")
-    for role, label in (("world", "world"), ("coordinator", "coord")):
+    for role, label in ((WORLD, "world"), (COORDINATOR, "coord")):
         up = state.processes.get(role)
         text.append(f"  {label} ")
         text.append("●" if up else "○", "green" if up else ("red" if up is False else "dim"))

@@ -21,7 +21,8 @@ from common.messages import (
     MissionStatus,
     WorldEvent,
 )
-from coordinator.dashboard.state import TRAIL_POINTS, DashboardState, Link, Role
+from coordinator.dashboard.drones import TRAIL_POINTS, Link, Role
+from coordinator.dashboard.state import DashboardState
 from coordinator.dashboard.view import (
     MIN_EVENTS_WIDTH,
     MapCanvas,
