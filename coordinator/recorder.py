@@ -5,7 +5,9 @@ carried, valid or not (a hostile message is part of what happened). Each is stam
 world's sim time as last seen in a valid drone state from the world. The mission configuration
 goes in as metadata (``mission``: ``name``, ``config`` JSON), so a recording is replayable on its
 own. It runs until stopped (SIGINT/SIGTERM), then finishes the file and writes
-``recorder_results.json`` (messages per key).
+``recorder_results.json`` (messages per key). Each message also carries the wall time it arrived
+at [ns since the epoch, so that recordings and logs of several processes line up], from an
+injected clock.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import queue
 import sys
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import asdict
 from pathlib import Path
 
@@ -33,6 +36,7 @@ from coordinator.recording import RecordingWriter
 
 log = logging.getLogger("recorder")
 
+RECORDER = "recorder"  # the process's name and liveliness role
 RECORDING = "recording.mcap"
 READY = "recorder: ready"  # logged once subscribed (the launcher waits for it)
 
@@ -42,9 +46,11 @@ def mission_metadata(cfg: MissionConfig) -> dict[str, dict[str, str]]:
 
 
 class Recorder:
-    """Records the bus of one mission into ``path``; callbacks only enqueue."""
+    """Records the bus of one mission into ``path``, each message stamped by ``wall_ns`` (epoch
+    ns) as it arrives; callbacks only stamp and enqueue."""
 
-    def __init__(self, cfg: MissionConfig, bus: Bus, path: Path) -> None:
+    def __init__(self, cfg: MissionConfig, bus: Bus, path: Path,
+                 wall_ns: Callable[[], int] = time.time_ns) -> None:
         self.bus = bus
         self.cfg = cfg
         self.sim_time = 0.0
@@ -52,8 +58,8 @@ class Recorder:
         self._inbox: queue.SimpleQueue[tuple[str, bytes, int]] = queue.SimpleQueue()
         self._states = {bus.keys.drone_state(d) for d in cfg.all_drone_ids}
         bus.subscribe_raw(bus.keys.everything,
-                          lambda key, payload: self._inbox.put((key, payload, time.time_ns())))
-        self._token = bus.declare_token("recorder", "recorder")
+                          lambda key, payload: self._inbox.put((key, payload, wall_ns())))
+        self._token = bus.declare_token(RECORDER, RECORDER)
 
     def step(self, timeout: float) -> int:
         items = drain(self._inbox, timeout)
@@ -91,7 +97,7 @@ class Recorder:
 
 
 def run(cfg: MissionConfig, bus_cfg: BusConfig, stop: threading.Event, run_dir: Path) -> int:
-    with Bus(bus_cfg, Keys(cfg.name), "recorder") as bus:
+    with Bus(bus_cfg, Keys(cfg.name), RECORDER) as bus:
         results = Recorder(cfg, bus, run_dir / RECORDING).run(stop)
     write_json(run_dir / "recorder_results.json", results)
     return EXIT_OK
@@ -105,7 +111,7 @@ def main(argv: list[str] | None = None) -> int:
                         help=f"write {RECORDING} and recorder_results.json here")
     add_bus_arguments(parser)
     args = parser.parse_args(argv)
-    started = start_process("recorder", args)
+    started = start_process(RECORDER, args)
     if started is None:
         return EXIT_USAGE
     cfg, stop = started

@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 
 from common.bus import Bus, BusConfig, Publisher, add_bus_arguments, bus_config_from_args
+from common.clock import WALL_CLOCK, Clock
 from common.keys import Keys, valid_name
 from common.process import EXIT_FAILED, EXIT_OK, EXIT_USAGE, setup_logging, stop_on_signals
 from coordinator.recording import Recorded, read_recording
@@ -35,12 +36,12 @@ def moved(key: str, old: Keys, new: Keys) -> str | None:
 
 
 def replay(messages: list[Recorded], bus: Bus, old: Keys, speed: float,
-           stop: threading.Event) -> int:
+           stop: threading.Event, clock: Clock = WALL_CLOCK) -> int:
     """Publish ``messages`` on ``bus`` (keys moved from ``old`` to the bus's mission) at
-    ``speed``; return how many were sent."""
+    ``speed`` sim s per wall s of ``clock``; return how many were sent."""
     pubs: dict[str, Publisher] = {}
     t0_sim = messages[0].sim_time_s if messages else 0.0
-    t0_wall = time.monotonic()
+    t0_wall = clock()
     sent = 0
     for m in messages:
         if stop.is_set():
@@ -49,7 +50,7 @@ def replay(messages: list[Recorded], bus: Bus, old: Keys, speed: float,
         if key is None:
             continue
         if speed > 0:
-            ahead = (m.sim_time_s - t0_sim) / speed - (time.monotonic() - t0_wall)
+            ahead = (m.sim_time_s - t0_sim) / speed - (clock() - t0_wall)
             if ahead > 0 and stop.wait(ahead):
                 break
         if key not in pubs:
@@ -62,17 +63,19 @@ def replay(messages: list[Recorded], bus: Bus, old: Keys, speed: float,
     return sent
 
 
-def wait_for(bus: Bus, role: str, stop: threading.Event, timeout: float = WAIT_S) -> bool:
+def wait_for(bus: Bus, role: str, stop: threading.Event, timeout: float = WAIT_S,
+             clock: Clock = WALL_CLOCK) -> bool:
+    """Whether a process of ``role`` came onto the bus within ``timeout`` wall s."""
     present = threading.Event()
     bus.watch_alive(bus.keys.all_alive(role), lambda _id, up: present.set() if up else None)
-    deadline = time.monotonic() + timeout
-    while not present.is_set() and not stop.is_set() and time.monotonic() < deadline:
+    deadline = clock() + timeout
+    while not present.is_set() and not stop.is_set() and clock() < deadline:
         present.wait(0.05)
     return present.is_set()
 
 
 def run(recording: Path, mission: str | None, speed: float, bus_cfg: BusConfig,
-        stop: threading.Event, wait_role: str | None = None) -> int:
+        stop: threading.Event, wait_role: str | None = None, clock: Clock = WALL_CLOCK) -> int:
     rec = read_recording(recording)
     meta = rec.metadata.get("mission", {})
     if "name" not in meta or not valid_name(meta["name"]):
@@ -84,10 +87,10 @@ def run(recording: Path, mission: str | None, speed: float, bus_cfg: BusConfig,
              "" if rec.complete else " (cut short)", old.mission, new.mission,
              speed or "as fast as possible")
     with Bus(bus_cfg, new, "replay") as bus:
-        if wait_role and not wait_for(bus, wait_role, stop):
+        if wait_role and not wait_for(bus, wait_role, stop, clock=clock):
             log.error("no %s on the bus after %.0f s", wait_role, WAIT_S)
             return EXIT_FAILED
-        sent = replay(rec.messages, bus, old, speed, stop)
+        sent = replay(rec.messages, bus, old, speed, stop, clock)
         time.sleep(0.5)  # let the last messages leave before the session closes
     log.info("replayed %d messages", sent)
     return EXIT_OK
