@@ -6,7 +6,8 @@ log ``log-<n>.bin`` of what changed since: records framed by their length and CR
 ahead of what they cause and fsynced at every ``commit``. ``recover`` loads the newest snapshot
 and the whole records of its log, stopping at a torn tail (the record being written at the kill).
 
-Payloads are pickled: the journal is written and read only by the coordinator itself.
+Payloads are pickled: the journal is written and read only by the coordinator itself (its
+snapshot is a ``coordinator.state.CoordinatorState``, its records what changed since).
 """
 
 from __future__ import annotations
