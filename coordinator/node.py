@@ -118,7 +118,8 @@ class CoordinatorNode:
                 shutil.rmtree(journal)
             self.journal = Journal(journal)
             self.journal.snapshot(self.state)  # a clean base (and log) for this run
-            self._next_snapshot = now + SNAPSHOT_EVERY_S
+        now = clock()  # the graces below start once the journal is taken up and written
+        self._next_snapshot = now + SNAPSHOT_EVERY_S
         self._journaled = self.state.dispatcher.version  # the mission as the journal holds it
         self._snapshots = bus.serve(keys.map_snapshot)
         # clock time the world's token vanished; after a restart, until the world's shows up
