@@ -16,6 +16,7 @@ from common.cli import (
     start_process,
     vec3,
 )
+from common.clock import WALL_CLOCK, Clock
 from common.config import MissionConfig
 from common.files import write_json
 from common.keys import Keys, valid_name
@@ -35,9 +36,12 @@ EXIT_CODES = {Outcome.ARRIVED: EXIT_OK, Outcome.MISSION_OVER: EXIT_OK,
 
 
 def run(cfg: MissionConfig, bus_cfg: BusConfig, drone_id: str, target: Vec3 | None,
-        stop: threading.Event, run_dir: Path | None = None) -> Outcome:
+        stop: threading.Event, run_dir: Path | None = None,
+        clock: Clock = WALL_CLOCK) -> Outcome:
+    """Fly drone ``drone_id`` (to ``target``, or the coordinator's tasks) until the flight or the
+    mission ends or ``stop`` is set; write its results into ``run_dir`` if given."""
     with Bus(bus_cfg, Keys(cfg.name), f"agent-{drone_id}") as bus:
-        node = AgentNode(cfg, bus, drone_id, target)
+        node = AgentNode(cfg, bus, drone_id, target, clock=clock)
         outcome = node.run(stop)
         if run_dir is not None:
             write_json(run_dir / f"agent_{drone_id}.json", {"outcome": outcome.value,
@@ -68,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_USAGE
     cfg, stop = started
     return EXIT_CODES[run(cfg, bus_config_from_args(args), args.id, args.goto, stop,
-                          args.run_dir)]
+                          args.run_dir, WALL_CLOCK)]
 
 
 if __name__ == "__main__":

@@ -1,28 +1,122 @@
-"""A simple flight for one drone: take off, fly to a target, hold there, land.
+"""An agent's flights: what the agent node asks of every one (``Flight``), and the simplest one,
+``GotoFlight``: take off, fly to a target, hold there, land. The other is the coordinator's tasks
+(``agents.mission.TaskFlight``).
 
-``GotoFlight.update`` is driven by sim time [s] and the measured position [m] and velocity
-[m/s] (world frame); it returns the controller setpoint, or ``None`` for motors off on the ground.
+``update`` is driven by sim time [s] and the measured position [m] and velocity [m/s] (world
+frame); it returns the controller setpoint, or ``None`` for motors off on the ground.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from enum import StrEnum
+from typing import Protocol
 
 import numpy as np
 
 from agents.navigator import Navigator, NavState
 from common.config import ControlConfig, FlightConfig, PlanningConfig
 from common.control import Setpoint, touched_down
-from common.messages import AgentMode, Vec3
+from common.messages import AgentMode, Task, Vec3
 from common.occupancy import BlockedGrid
 from common.trajectory import Leg
 
 
+class FlightEnd(StrEnum):
+    """How a flight ended by itself (a task flight never does: the mission ends it)."""
+
+    ARRIVED = "arrived"  # at the target, held there and landed
+    UNREACHABLE = "unreachable"  # no path to the target: landed where it was
+    TIME_LIMIT = "time_limit"  # not done within the flight's sim-time limit
+
+
+class TaskAnswer(StrEnum):
+    """What a flight made of a (valid) task of the coordinator's."""
+
+    TAKEN = "taken"  # flown from the next update on, in place of the task before
+    STALE = "stale"  # not newer than the newest task so far: ignored
+    REFUSED = "refused"  # this flight flies no tasks
+
+
+@dataclass(frozen=True)
+class PlanningRecord:
+    """What a flight planned, for the mission report: the thread CPU time [ms] of every leg
+    searched for, legs planned, replans, waypoints given up, and one entry per rescue task."""
+
+    planning_ms: list[float]
+    legs: int
+    replans: int
+    skipped: int
+    rescues: list[dict] = field(default_factory=list)
+
+
+class Flight(Protocol):
+    """Everything the agent node asks of a flight, frame by frame and at the end."""
+
+    @property
+    def mode(self) -> AgentMode: ...
+
+    @property
+    def target(self) -> Vec3:
+        """Where it is headed [m; world]."""
+
+    @property
+    def arrived(self) -> bool:
+        """The target is reached (a goto flight) or the current task is done."""
+
+    @property
+    def detail(self) -> str:
+        """Why the last goal could not be reached; empty if it could."""
+
+    @property
+    def assignment(self) -> int:
+        """The current task's assignment number (0: none)."""
+
+    @property
+    def progress(self) -> int:
+        """Waypoints of the current task behind the drone (reached or given up)."""
+
+    @property
+    def skipped(self) -> tuple[int, ...]:
+        """Indices of the current task's waypoints given up."""
+
+    @property
+    def replans(self) -> int:
+        """Replans so far, over the whole flight."""
+
+    def update(self, t: float, position: np.ndarray, velocity: np.ndarray,
+               dt: float) -> Setpoint | None:
+        """This frame's setpoint at sim time ``t`` [s] (``dt`` [s] since the last frame), or
+        None for motors off on the ground."""
+
+    def update_map(self, grid: BlockedGrid, plan_grid: BlockedGrid | None = None) -> None:
+        """The inflated map changed: ``grid`` to check paths on, ``plan_grid`` to plan on."""
+
+    def assign(self, task: Task) -> TaskAnswer:
+        """Take the coordinator's ``task`` (already validated) on, or say why not."""
+
+    def pause(self) -> None:
+        """The coordinator is gone."""
+
+    def resume(self) -> None:
+        """The coordinator is back."""
+
+    def take_drop(self) -> bool:
+        """True once when the relief package is to be released now."""
+
+    def ended(self, t: float) -> FlightEnd | None:
+        """How the flight ended by itself by sim time ``t`` [s]; None while it goes on."""
+
+    def record(self) -> PlanningRecord:
+        """What the flight planned so far."""
+
+
 @dataclass
 class GotoFlight:
-    """Take off vertically to the target's altitude, fly the straight leg to ``target``, hold it
-    for ``flight.hold_s`` within ``flight.arrive_radius_m`` (then ``arrived``), and land."""
+    """A ``Flight``: take off vertically to the target's altitude, fly the straight leg to
+    ``target``, hold it for ``flight.hold_s`` within ``flight.arrive_radius_m`` (then
+    ``arrived``), and land."""
 
     target: Vec3
     flight: FlightConfig
@@ -43,6 +137,56 @@ class GotoFlight:
     @property
     def done(self) -> bool:
         return self.mode is AgentMode.LANDED
+
+    @property
+    def detail(self) -> str:
+        return self.unreachable
+
+    @property
+    def assignment(self) -> int:
+        return 0  # a goto flight has no tasks
+
+    @property
+    def progress(self) -> int:
+        return 0
+
+    @property
+    def skipped(self) -> tuple[int, ...]:
+        return ()
+
+    @property
+    def replans(self) -> int:
+        return self.navigator.replans if self.navigator is not None else 0
+
+    def assign(self, task: Task) -> TaskAnswer:
+        """A goto flight flies its fixed target: it refuses every task."""
+        return TaskAnswer.REFUSED
+
+    def pause(self) -> None:
+        """Nothing to do: a goto flight does not need the coordinator."""
+
+    def resume(self) -> None:
+        """Nothing to do: a goto flight does not need the coordinator."""
+
+    def take_drop(self) -> bool:
+        return False  # it carries no relief
+
+    def ended(self, t: float) -> FlightEnd | None:
+        """Arrived and landed, or landed because the target is unreachable, or still not done
+        after ``flight.time_limit_s`` of sim time ``t`` [s]."""
+        if self.done and self.arrived:
+            return FlightEnd.ARRIVED
+        if self.done and self.unreachable:
+            return FlightEnd.UNREACHABLE
+        if t > self.flight.time_limit_s:
+            return FlightEnd.TIME_LIMIT
+        return None
+
+    def record(self) -> PlanningRecord:
+        nav = self.navigator
+        if nav is None:
+            return PlanningRecord([], 0, 0, 0)
+        return PlanningRecord(nav.planning_ms, len(nav.plans), nav.replans, len(nav.skipped))
 
     def _begin(self, leg: Leg, mode: AgentMode, t: float) -> None:
         self._leg, self._leg_t0, self.mode = leg, t, mode

@@ -1,8 +1,8 @@
 """A task-driven flight: wait on the ground for the coordinator's task, take off to its altitude,
 fly through its waypoints (``agents.navigator``), then hold (scan) or land at the end (return).
 
-``TaskFlight.update`` is driven by sim time [s] and the measured position [m] and velocity [m/s]
-(world frame), like ``agents.flight.GotoFlight``; it returns the controller setpoint, or
+``TaskFlight`` is an ``agents.flight.Flight``: ``update`` is driven by sim time [s] and the
+measured position [m] and velocity [m/s] (world frame); it returns the controller setpoint, or
 ``None`` for motors off on the ground. A newer task replaces the current one at once.
 """
 
@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from agents.flight import FlightEnd, PlanningRecord, TaskAnswer
 from agents.navigator import Navigator, NavState
 from common.config import ControlConfig, FlightConfig, PlanningConfig, RescueConfig
 from common.control import Setpoint, touched_down
@@ -23,6 +24,11 @@ from common.trajectory import Leg
 
 log = logging.getLogger(__name__)
 AIRBORNE_M = 0.1  # above its resting height a drone counts as flying when a task comes
+
+
+def _vec3(position: np.ndarray) -> Vec3:
+    """A position [m] as Python floats."""
+    return float(position[0]), float(position[1]), float(position[2])
 
 
 @dataclass
@@ -40,7 +46,7 @@ class TaskFlight:
     pass_radius: float = 0.0  # a scan waypoint counts as reached this near [m]
     rescue: RescueConfig | None = None  # how to deliver relief (None: defaults)
     mode: AgentMode = AgentMode.IDLE
-    drop_pending: bool = False  # release the package now (the node sends it, then clears)
+    drop_pending: bool = False  # release the package now (``take_drop`` clears it)
     rescues: list[dict] = field(default_factory=list)  # per rescue task: target, plan, outcome
     task: Task | None = None
     navigator: Navigator | None = None
@@ -92,8 +98,13 @@ class TaskFlight:
             x, y = self.navigator.goal
             return float(x), float(y), self.navigator.altitude
         if self._position is not None:
-            return tuple(float(v) for v in self._position)  # type: ignore[return-value]
+            return _vec3(self._position)
         return 0.0, 0.0, 0.0
+
+    @property
+    def replans(self) -> int:
+        """Replans so far, over every task."""
+        return self.planning_totals()["replans"]
 
     def planning_totals(self) -> dict[str, int]:
         """Legs planned, replans and waypoints given up over every task so far."""
@@ -108,13 +119,27 @@ class TaskFlight:
         if self.navigator is not None:
             self.navigator.update_map(grid, plan_grid)
 
-    def assign(self, task: Task) -> bool:
-        """Take ``task`` on at the next update; False (ignored) if it is not newer."""
+    def assign(self, task: Task) -> TaskAnswer:
+        """Take ``task`` on at the next update, unless it is not newer than the newest so far."""
         newest = self._pending or self.task
         if newest is not None and task.assignment <= newest.assignment:
-            return False
+            return TaskAnswer.STALE
         self._pending = task
-        return True
+        return TaskAnswer.TAKEN
+
+    def take_drop(self) -> bool:
+        """True once when the relief package is to be released now."""
+        drop, self.drop_pending = self.drop_pending, False
+        return drop
+
+    def ended(self, t: float) -> FlightEnd | None:
+        """Never: the coordinator's tasks go on until the mission ends."""
+        return None
+
+    def record(self) -> PlanningRecord:
+        totals = self.planning_totals()
+        return PlanningRecord(self.planning_ms, totals["legs"], totals["replans"],
+                              totals["skipped"], self.rescues)
 
     def pause(self) -> None:
         """The coordinator is gone: finish the cell ahead of a scan, then hold there (a rescue,
@@ -179,7 +204,7 @@ class TaskFlight:
     def _start(self, task: Task, t: float, position: np.ndarray) -> None:
         self._retire_navigator()
         self.task = task
-        here = tuple(float(v) for v in position)
+        here = _vec3(position)
         airborne = here[2] > self.rest_height + AIRBORNE_M and self.mode is not AgentMode.LANDED
         log.info("task %d: %s of %d waypoints at %.1f m", task.assignment, task.kind,
                  len(task.waypoint_array), task.altitude)
@@ -195,7 +220,7 @@ class TaskFlight:
         else:
             top = (here[0], here[1], task.altitude)
             climb = min(self.speed, self.limits.max_climb_mps)
-            self._leg, self._leg_t0 = Leg(here, top, climb, self.accel), t  # type: ignore[arg-type]
+            self._leg, self._leg_t0 = Leg(here, top, climb, self.accel), t
             self.mode = AgentMode.TAKEOFF
 
     def _fly(self, task: Task) -> None:
@@ -228,16 +253,16 @@ class TaskFlight:
             if nav.state is NavState.UNREACHABLE:
                 log.warning("task %d: nothing reachable: %s", self.task.assignment, nav.reason)
             if self.task.kind == TaskKind.RESCUE and nav.state is NavState.ARRIVED:
-                here = tuple(float(v) for v in position)
+                here = _vec3(position)
                 low = (here[0], here[1], self._rescue.delivery_height_m)
                 descent = min(self.speed, self.limits.max_descent_mps)
-                self._leg, self._leg_t0 = Leg(here, low, descent, self.accel), t  # type: ignore[arg-type]
+                self._leg, self._leg_t0 = Leg(here, low, descent, self.accel), t
                 self.mode = AgentMode.DELIVERING
             elif self.task.kind == TaskKind.RESCUE:
                 self.rescues[-1]["reason"] = nav.reason
                 self._hover_at(sp.position)
             elif self.task.kind == TaskKind.RETURN:
-                self._land(t, tuple(float(v) for v in position))  # type: ignore[arg-type]
+                self._land(t, _vec3(position))
             else:
                 self._hover_at(sp.position)
         return sp

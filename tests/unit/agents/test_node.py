@@ -1,0 +1,78 @@
+"""The agent node on a real (loopback) bus with no world: its wall time is the clock it is
+given, and it asks its flight, whichever it is, what to do with a task."""
+
+from __future__ import annotations
+
+import logging
+import threading
+
+import numpy as np
+import pytest
+
+from agents.node import AgentNode, Outcome, Presence
+from agents.validation import FRAME_SLACK
+from common.config import load_config
+from common.messages import COORDINATOR, WORLD, DroneState, Task
+
+CFG = load_config()
+DT = CFG.sim.steps_per_frame / CFG.sim.physics_hz
+
+
+class Ticks:
+    """A wall clock that moves only when told, or by ``step`` [s] at every reading."""
+
+    def __init__(self, step: float = 0.0) -> None:
+        self.now, self.step = 100.0, step
+
+    def __call__(self) -> float:
+        self.now += self.step
+        return self.now
+
+
+def state(frame: int) -> DroneState:
+    return DroneState(WORLD, "d1", frame, frame * DT, (5.0, 5.0, 3.0), (0.0, 0.0, 0.0, 1.0),
+                      (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), False)
+
+
+def scan_task(assignment: int) -> Task:
+    return Task(COORDINATOR, "d1", assignment, "scan", 3.0,
+                np.array([(4.5, 4.5)], "<f4").tobytes(), np.array([0], "<u4").tobytes())
+
+
+def test_how_far_ahead_a_state_may_be_grows_with_the_given_clock(make_bus) -> None:
+    clock = Ticks()
+    node = AgentNode(CFG, make_bus("agent-d1"), "d1", None, clock=clock)
+    far = state(FRAME_SLACK + 10)
+    assert node.state_problem(far) == f"frame {far.frame} is far ahead of frame -1"
+    clock.now += 1.0  # a wall second: the world may have run on by up to MAX_RTF sim seconds
+    assert node.state_problem(far) is None
+
+
+def test_the_world_gone_ends_the_run_after_the_grace_by_the_given_clock(make_bus, caplog
+                                                                       ) -> None:
+    node = AgentNode(CFG, make_bus("agent-d1"), "d1", None, clock=Ticks(step=0.3))
+    node.inbox.put(Presence(WORLD, False))
+    with caplog.at_level(logging.ERROR, logger="agents.node"):
+        assert node.run(threading.Event()) is Outcome.WORLD_LOST
+    assert "the world process is gone" in caplog.text
+
+
+def test_a_frozen_clock_never_runs_out_of_grace(make_bus) -> None:
+    node = AgentNode(CFG, make_bus("agent-d1"), "d1", None, clock=Ticks())
+    node.inbox.put(Presence(WORLD, False))
+    stop = threading.Event()
+    timer = threading.Timer(0.5, stop.set)
+    timer.start()
+    assert node.run(stop) is Outcome.STOPPED
+    assert node.world_gone_at == 100.0
+
+
+@pytest.mark.parametrize(("target", "dropped"), [((5.0, 5.0, 2.0), 1), (None, 0)])
+def test_a_goto_flight_refuses_a_task_and_a_task_flight_takes_it(make_bus, target,
+                                                                 dropped: int) -> None:
+    node = AgentNode(CFG, make_bus("agent-d1"), "d1", target)
+    node.take_task(scan_task(1))
+    node.take_task(scan_task(1))  # stale for a task flight: ignored, not dropped
+    assert node.bus.dropped["task"] == 2 * dropped
+    node.step(state(0))
+    assert node.flight.assignment == (0 if target else 1)
