@@ -35,8 +35,8 @@ def densify_marked(path: list[tuple[float, float]],
     ``path``'s own vertices among them."""
     out = [np.asarray(path[0], float)]
     marks = [0]
-    for a, b in zip(path, path[1:]):
-        a, b = np.asarray(a, float), np.asarray(b, float)
+    for p, q in zip(path, path[1:]):
+        a, b = np.asarray(p, float), np.asarray(q, float)
         n = max(1, math.ceil(np.linalg.norm(b - a) / spacing))
         out.extend(a + (b - a) * (k / n) for k in range(1, n + 1))
         marks.append(len(out) - 1)
