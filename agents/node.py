@@ -45,6 +45,7 @@ from common.config import MissionConfig
 from common.control import Kinematics, PidState, control_step
 from common.grid import GridGeometry
 from common.inbox import drain
+from common.keys import AGENT_ROLE
 from common.messages import (
     COORDINATOR,
     WORLD,
@@ -154,7 +155,7 @@ class AgentNode:
         self.world_gone_at: float | None = None  # wall time the world's token vanished
         for role in (WORLD, COORDINATOR) if target is None else (WORLD,):
             bus.watch_alive(keys.all_alive(role), self._presence_sink(role))
-        self._token = bus.declare_token("agent", drone_id)  # last: we are ready to answer
+        self._token = bus.declare_token(AGENT_ROLE, drone_id)  # last: we are ready to answer
 
     def _enqueue(self, _key: str, msg: object) -> None:
         self.inbox.put(msg)

@@ -16,7 +16,7 @@ from dataclasses import fields
 from functools import cache
 from typing import Any, TypeVar, cast
 
-import msgpack  # type: ignore[import-untyped]  # ships no type information
+import msgpack
 
 from common.keys import valid_name
 

@@ -117,7 +117,7 @@ def figures(rows: list[dict], summary: list[dict], out: Path) -> None:
 
 def allocation_times(drones: list[int], repeats: int = 5) -> None:
     """CPU time [ms] of one allocation of the default grid, best of ``repeats``."""
-    from coordinator.dispatch import allocate
+    from coordinator.allocation import allocate
 
     cells = [(c, r) for c in range(10) for r in range(10)]
     for allocator in ("balanced", "bfs"):

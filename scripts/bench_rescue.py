@@ -26,7 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
-from agents.shortest import path_length, shortest_path
+from agents.shortest import shortest_path
+from common.geometry import path_length
 from common.grid import GridGeometry
 from common.occupancy import blocked_from_circles
 from scripts.analysis.evaluation import evaluate_run

@@ -29,7 +29,7 @@ from common.bus_layout import Layout, free_port
 from common.config import MissionConfig, load_config
 from common.control import Kinematics, PidState, Setpoint, control_step
 from common.keys import Keys
-from common.messages import DroneState, EventKind, WorldEvent
+from common.messages import WORLD, DroneState, EventKind, WorldEvent
 from common.supervisor import Supervisor, tail
 from scripts.mission import plan_children
 from world.physics import Physics
@@ -88,7 +88,7 @@ def lockstep(n: int, sim_seconds: float, layout: Layout, bare: bool = False
                           lambda _k, e: silent.append(e.drone_id)
                           if e.kind == EventKind.AGENT_SILENT else None)
             world_up = threading.Event()
-            bus.watch_alive(bus.keys.all_alive("world"), lambda _n, up: up and world_up.set())
+            bus.watch_alive(bus.keys.all_alive(WORLD), lambda _n, up: up and world_up.set())
             if not world_up.wait(60):
                 raise RuntimeError("the world did not come up")
             for child in children:  # the world waits for its agents: nothing is missed

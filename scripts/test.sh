@@ -1,8 +1,11 @@
 #!/usr/bin/env bash
-# Run the test suite in the project's own virtual environment (created and filled if missing).
+# Lint (ruff), type-check (mypy, strict on common/) and run the test suite in the project's own
+# virtual environment (created and filled if missing).
 # Extra arguments go to pytest, e.g. `scripts/test.sh -k codec -x`.
 set -euo pipefail
 EXTRAS=test source "$(dirname "${BASH_SOURCE[0]}")/bootstrap.sh"
 cd "$ROOT"
 ruff check .
+mypy --strict common
+mypy world agents coordinator scripts/analysis
 exec python -m pytest "$@"

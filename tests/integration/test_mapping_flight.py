@@ -24,16 +24,17 @@ def test_a_flight_past_trunks_maps_them_occupied_and_the_beams_free(make_bus, mi
     assert coord is not None and coord.reports["d1"] > 50
     assert not flight.world.perception.records["d1"].collisions
     states = coord.grid.states()
-    centres = coord.geometry.centers(np.flatnonzero(states == Cell.OCCUPIED))
+    centres = coord.state.map.geometry.centers(np.flatnonzero(states == Cell.OCCUPIED))
     gap = np.hypot(centres[:, 0, None] - TRUNKS[:, 0], centres[:, 1, None] - TRUNKS[:, 1])
     gap -= TRUNKS[:, 2]
     assert np.all(gap.min(axis=1) < 0.2)  # every occupied cell is on a trunk's skin
     for x, y, r in TRUNKS:  # and every trunk is in the map
         assert np.any(np.abs(np.hypot(centres[:, 0] - x, centres[:, 1] - y) - r) < 0.15)
     path = np.column_stack([np.linspace(2.0, 7.5, 40), np.linspace(2.0, 7.5, 40)])
-    assert np.all(states[coord.geometry.index_of(path)] == Cell.FREE)  # the beams' free space
+    shared = coord.state.map
+    assert np.all(states[shared.geometry.index_of(path)] == Cell.FREE)  # the beams' free space
     agent = flight.agents["d1"]
     for _ in range(10):  # let the last map update reach the agent's replica
         agent.next_state(0.1)
-    assert agent.map.seq == coord.seq
-    assert np.array_equal(agent.map.states, coord.published)
+    assert agent.map.seq == coord.state.map.seq
+    assert np.array_equal(agent.map.states, coord.state.map.published)

@@ -13,8 +13,6 @@ from hypothesis import strategies as st
 
 from coordinator.journal import Journal, read_log, recover
 
-ROOT = Path(__file__).resolve().parents[3]
-
 
 def test_records_after_the_newest_snapshot_come_back_in_order(tmp_path: Path) -> None:
     j = Journal(tmp_path)
@@ -60,7 +58,6 @@ def test_a_torn_or_corrupt_tail_keeps_every_whole_record_before_it(tmp_path_fact
 
 WRITER = """
 import sys
-sys.path.insert(0, {root!r})
 from coordinator.journal import Journal
 j = Journal({folder!r})
 k = 0
@@ -75,8 +72,7 @@ while True:
 
 
 def test_a_writer_killed_mid_stream_loses_nothing_it_committed(tmp_path: Path) -> None:
-    proc = subprocess.Popen([sys.executable, "-c", WRITER.format(root=str(ROOT),
-                                                                 folder=str(tmp_path))],
+    proc = subprocess.Popen([sys.executable, "-c", WRITER.format(folder=str(tmp_path))],
                             stdout=subprocess.PIPE, text=True)
     committed = -1
     while committed < 700:

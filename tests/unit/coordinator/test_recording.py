@@ -14,7 +14,6 @@ from hypothesis import strategies as st
 
 from coordinator.recording import RecordingWriter, read_recording
 
-ROOT = Path(__file__).resolve().parents[3]
 KEYS = ["sar/t/drone/d1/state", "sar/t/drone/d1/cmd", "sar/t/mission/status"]
 
 
@@ -61,7 +60,6 @@ def test_a_file_cut_anywhere_keeps_every_whole_message_before_the_cut(tmp_path_f
 WRITER = """
 import sys, time
 from pathlib import Path
-sys.path.insert(0, {root!r})
 from coordinator.recording import RecordingWriter
 w = RecordingWriter(Path({path!r}), {{"mission": {{"name": "k"}}}})
 i = 0
@@ -75,7 +73,7 @@ while True:
 
 def test_a_killed_writer_leaves_every_message_it_wrote_readable(tmp_path: Path) -> None:
     path = tmp_path / "killed.mcap"
-    proc = subprocess.Popen([sys.executable, "-c", WRITER.format(root=str(ROOT), path=str(path))],
+    proc = subprocess.Popen([sys.executable, "-c", WRITER.format(path=str(path))],
                             stdout=subprocess.PIPE, text=True)
     written = 0
     deadline = time.monotonic() + 30
