@@ -33,7 +33,7 @@ from world.forest import generate_forest
 
 ROOT = Path(__file__).resolve().parent.parent
 
-DEFAULT_PROBLEMS = ROOT.parent / "shared" / "benchmarks" / "planning" / "forest_problems.json"
+DEFAULT_PROBLEMS = ROOT / "tests" / "data" / "planning" / "forest_problems.json"  # in the clone
 VALIDITY_STEP_M = 0.01
 
 
@@ -208,7 +208,8 @@ def area_figure(path: Path, seeds: int) -> list[tuple[float, float]]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--problems", type=Path, default=DEFAULT_PROBLEMS)
+    parser.add_argument("--problems", type=Path, default=DEFAULT_PROBLEMS,
+                        help=f"the problem set (default {DEFAULT_PROBLEMS.relative_to(ROOT)})")
     parser.add_argument("--planners", default="ours,ompl-rrtstar,ompl-bitstar")
     parser.add_argument("--budgets", default="0.5,2")
     parser.add_argument("--seeds", type=int, default=3)

@@ -11,7 +11,7 @@ the package's landing distance, the flown rescue path over the exact optimum
 A run directory ``DIR/n3-balanced-s<seed>`` (as ``bench_coverage.py`` leaves them) or one of
 this script's earlier runs is reused (judged again) when it holds a report. The planner part:
 ``agents.shortest.shortest_path`` on every S1 problem of
-``../shared/benchmarks/planning/forest_problems.json`` (0.1 m grid, 0.25 m inflation).
+``tests/data/planning/forest_problems.json`` (0.1 m grid, 0.25 m inflation).
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ from scripts.analysis.evaluation import evaluate_run
 
 ROOT = Path(__file__).resolve().parent.parent
 
-PROBLEMS = ROOT.parent / "shared" / "benchmarks" / "planning" / "forest_problems.json"
+PROBLEMS = ROOT / "tests" / "data" / "planning" / "forest_problems.json"  # shipped in the clone
 RUNS = Path("/tmp/bench_rescue")
 
 
@@ -80,9 +80,6 @@ def mission_rows(seeds: list[int], reuse: Path | None, fresh: bool) -> list[dict
 
 def planner_rows() -> list[dict]:
     """The rescue planner on the shared S1 problems: length over optimal and CPU time."""
-    if not PROBLEMS.exists():
-        print(f"bench_rescue: {PROBLEMS} is missing; planner part skipped", file=sys.stderr)
-        return []
     rows = []
     for prob in json.loads(PROBLEMS.read_text())["problems"]:
         if prob["name"] != "S1":

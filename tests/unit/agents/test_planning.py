@@ -23,8 +23,7 @@ from common.occupancy import blocked_from_circles, nearest_free
 from world.forest import generate_forest
 
 PARAMS = load_config().planning
-PROBLEMS = Path(__file__).resolve().parents[4] / "shared" / "benchmarks" / "planning" / \
-    "forest_problems.json"
+PROBLEMS = Path(__file__).resolve().parents[2] / "data" / "planning" / "forest_problems.json"
 
 
 points = st.lists(st.tuples(st.floats(-5.0, 35.0), st.floats(-5.0, 35.0)), min_size=1,
@@ -88,7 +87,6 @@ def test_a_blocked_start_or_goal_gives_none_at_once() -> None:
     assert free is not None and not grid.blocked(*free)
 
 
-@pytest.mark.skipif(not PROBLEMS.exists(), reason="shared benchmark problems not present")
 def test_the_shared_forest_problems_are_solved_validly_against_the_exact_circles() -> None:
     problems = json.loads(PROBLEMS.read_text())["problems"]
     for p in problems:

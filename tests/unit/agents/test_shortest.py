@@ -20,10 +20,7 @@ from common.geometry import path_length
 from common.grid import GridGeometry
 from common.occupancy import BlockedGrid, blocked_from_circles
 
-ROOT = Path(__file__).resolve().parents[3]
-PROBLEMS = ROOT.parent / "shared" / "benchmarks" / "planning" / "forest_problems.json"
-needs_problems = pytest.mark.skipif(
-    not PROBLEMS.exists(), reason=f"shared benchmark problems not found at {PROBLEMS}")
+PROBLEMS = Path(__file__).resolve().parents[2] / "data" / "planning" / "forest_problems.json"
 
 
 def problems(kind: str) -> list[dict]:
@@ -76,14 +73,12 @@ def grid_optimum(grid: BlockedGrid, start, goal) -> float:
     return float(dijkstra(graph, directed=False, indices=0)[1])
 
 
-@needs_problems
 def test_s1_paths_are_within_2_percent_of_the_exact_optimum() -> None:
     found = ratios("S1")
     assert len(found) == 10
     assert max(found.values()) <= 1.02, found
 
 
-@needs_problems
 def test_s2_paths_are_the_grids_shortest_and_within_2_percent_where_the_grid_allows() -> None:
     """The grid's conservative margin (up to ~0.14 m per disc at 0.1 m cells) closes corridors
     narrower than that: there even the grid's exact shortest path exceeds 1.02 L*. Everywhere
@@ -103,7 +98,6 @@ def test_s2_paths_are_the_grids_shortest_and_within_2_percent_where_the_grid_all
     assert set(closed) == {0, 5}, closed
 
 
-@needs_problems
 def test_closed_s2_corridors_open_on_a_finer_grid() -> None:
     for p in problems("S2"):
         if p["seed"] not in (0, 5):
@@ -116,7 +110,6 @@ def test_closed_s2_corridors_open_on_a_finer_grid() -> None:
         assert path_length(path) <= 1.02 * p["optimal_length_m"]
 
 
-@needs_problems
 def test_some_s3_paths_are_within_2_percent_of_the_exact_optimum() -> None:
     found = ratios("S3", seeds={0, 1, 2})
     assert len(found) == 3

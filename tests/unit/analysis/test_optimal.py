@@ -14,8 +14,7 @@ from scipy.spatial import cKDTree
 from scripts.analysis import optimal
 from scripts.analysis.optimal import OptimalPath, sample, separated, shortest_path
 
-PROBLEMS = (Path(__file__).resolve().parents[3] / ".." / "shared" / "benchmarks" / "planning"
-            / "forest_problems.json")
+PROBLEMS = Path(__file__).resolve().parents[2] / "data" / "planning" / "forest_problems.json"
 # The file stores trunks rounded to 0.1 mm, its optimum is from the unrounded ones: moving every
 # x, y, r by up to 5e-5 m moves our optimum by up to 2e-6 (S1) and 8e-6 (S2) relative, and the
 # file's values lie within that (measured largest gaps: S1 1.2e-6, S2 4.0e-6, S3 2.5e-7).
@@ -24,8 +23,6 @@ CHECK_STEP_M = 0.01
 
 
 def problems(kind: str) -> list[dict]:
-    if not PROBLEMS.exists():
-        return []
     return [p for p in json.loads(PROBLEMS.read_text())["problems"] if p["name"] == kind]
 
 
@@ -84,7 +81,6 @@ def ring(centre, radius: float, count: int, trunk: float, gap_at: float | None =
 # --- the shared benchmark -----------------------------------------------------------------------
 
 
-@pytest.mark.skipif(not PROBLEMS.exists(), reason=f"shared benchmark file missing: {PROBLEMS}")
 @pytest.mark.parametrize("kind", ["S1", "S2"])
 def test_the_benchmark_optimum_is_matched_and_the_path_is_valid(kind: str) -> None:
     cases = problems(kind)
@@ -97,7 +93,6 @@ def test_the_benchmark_optimum_is_matched_and_the_path_is_valid(kind: str) -> No
                      (0.0, 0.0, p["width_m"], p["height_m"]))
 
 
-@pytest.mark.skipif(not PROBLEMS.exists(), reason=f"shared benchmark file missing: {PROBLEMS}")
 @pytest.mark.parametrize("seed", range(10))
 def test_the_large_benchmark_forests_are_solved_exactly(seed: int) -> None:
     """100 m x 100 m, 2,200 trunks: about a second each."""
