@@ -1,7 +1,9 @@
 """After a mission: the shared map and the flight judged against the world's ground truth.
 
 Reads only files of the run directory: ``ground_truth.json`` and ``world_results.json`` (written
-by the world), ``map.npz`` and ``coordinator_results.json`` (written by the coordinator).
+by the world), ``map.npz`` and ``coordinator_results.json`` (written by the coordinator); for
+what degraded the mission also ``launcher.json``, ``processes.json`` and the recording
+(``scripts.analysis.degradation``).
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from common.grid import Cell, GridGeometry
+from scripts.analysis.degradation import degradation, verdict
 from scripts.analysis.optimal import shortest_path
 
 PRECISION_CELLS = 2  # an occupied cell this many cells from a trunk's skin still counts
@@ -234,7 +237,31 @@ def evaluate_run(run_dir: Path, wall_s: float | None = None) -> dict:
         map=map_quality(geometry, saved["states"], trees, np.asarray(world["trunks_hit"], int)),
         planning=planning_figures(run_dir),
         bus=bus_figures(run_dir, world, coord))
-    return report
+    return with_degradation(report, run_dir, coord, world)
+
+
+def with_degradation(report: dict, run_dir: Path, coord: dict | None, world: dict | None
+                     ) -> dict:
+    """``report`` with what degraded the run: ``verdict`` and ``degraded`` after the outcome
+    and its reason (``degraded`` alone at the end without an outcome: a goto flight), the
+    ``degradation`` section at the end and ``bus.missing`` (``scripts.analysis.degradation``;
+    the recording is read for the world's events when the run has one)."""
+    from scripts.analysis.mission_log import recorded_log  # it imports this module
+
+    bus = report.get("bus")
+    section, reasons = degradation(run_dir, coord, world, recorded_log(run_dir), bus)
+    if "outcome" not in report:
+        return {**report, "degraded": reasons, "degradation": section}
+    out: dict = {}
+    for key, value in report.items():
+        out[key] = value
+        if key == "reason":
+            out.update(verdict=verdict(report["outcome"], reasons, section, bus),
+                       degraded=reasons)
+    out.setdefault("verdict", verdict(report["outcome"], reasons, section, bus))
+    out.setdefault("degraded", reasons)
+    out["degradation"] = section
+    return out
 
 
 def bus_figures(run_dir: Path, world: dict, coord: dict) -> dict:

@@ -23,6 +23,7 @@ from common.messages import MissionPhase
 from common.process import EXIT_FAILED, EXIT_OK, EXIT_USAGE
 from coordinator.recorder import RECORDING
 from coordinator.recording import read_recording
+from scripts.analysis.degradation import degradation, verdict
 from scripts.analysis.evaluation import evaluate_run
 from scripts.analysis.figures import write_figures
 from scripts.analysis.mission_log import read_log
@@ -35,13 +36,22 @@ TIMING = ("wall_time_s", "real_time_factor")  # what the run directory's files d
 
 def write_aborted_report(run_dir: Path, reason: str, wall_s: float,
                          who: str = "launcher") -> dict[str, Any]:
-    """``report.json`` of a mission cut short: the outcome, why, and how far it got as the
-    recording shows it (the world's ground truth files may be missing)."""
-    report: dict[str, Any] = {"outcome": MissionPhase.ABORTED.value, "reason": reason,
-                              "wall_time_s": round(wall_s, 2)}
+    """``report.json`` of a mission cut short: the outcome, why, what degraded it before
+    (``scripts.analysis.degradation``) and how far it got as the recording shows it (the
+    world's ground truth files may be missing)."""
+    report: dict[str, Any] = {"outcome": MissionPhase.ABORTED.value, "reason": reason}
     recording = run_dir / RECORDING
+    log = None
     if recording.exists():
-        log = read_log(read_recording(recording))
+        try:
+            log = read_log(read_recording(recording))
+        except ValueError:  # no mission configuration in it
+            log = None
+    section, reasons = degradation(run_dir, _results(run_dir / "coordinator_results.json"),
+                                   _results(run_dir / "world_results.json"), log)
+    report.update(verdict=verdict(report["outcome"], reasons, section), degraded=reasons,
+                  wall_time_s=round(wall_s, 2))
+    if log is not None:
         if log.status is not None:
             st = log.status
             report.update(sim_time_s=round(st.sim_time, 3), phase_reached=st.phase,
@@ -51,18 +61,42 @@ def write_aborted_report(run_dir: Path, reason: str, wall_s: float,
                           persons_found=st.persons_found, persons_served=st.persons_served)
         report["events"] = [{"sim_time_s": round(e.sim_time, 3), "kind": e.kind,
                              "drone": e.drone_id, "detail": e.detail} for e in log.events]
+    report["degradation"] = section
     write_json(run_dir / REPORT, report)
     print(f"{who}: mission aborted: {reason}; report in {run_dir / REPORT}",
           file=sys.stderr, flush=True)
     return report
 
 
+def _results(path: Path) -> dict[str, Any] | None:
+    """A results file of the run (None when it is missing or does not parse)."""
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) else None
+
+
 def write_figures_and_summary(run_dir: Path, report: dict[str, Any],
                               who: str = "launcher") -> None:
-    """The run's PNG figures and ``summary.md`` (see ``scripts.analysis.figures``)."""
+    """The run's PNG figures and ``summary.md`` (see ``scripts.analysis.figures``); then,
+    for a degraded mission, a warning on standard error (``warn_degraded``)."""
     figures = write_figures(run_dir, report)
     summary = write_summary(run_dir, report, figures)
     print(f"{who}: {len(figures)} figures and {summary}", flush=True)
+    warn_degraded(report, who)
+
+
+def warn_degraded(report: dict[str, Any], who: str = "launcher") -> None:
+    """For a report with anything ``degraded``: the line ``<who>: warning: mission <verdict>``
+    and each fact indented below it, on standard error."""
+    reasons = report.get("degraded") or []
+    if not reasons:
+        return
+    what = report.get("verdict") or f"degraded: {len(reasons)} problems"
+    print(f"{who}: warning: mission {what}", file=sys.stderr, flush=True)
+    for reason in reasons:
+        print(f"    {reason}", file=sys.stderr, flush=True)
 
 
 def write_report(run_dir: Path, wall_s: float | None, who: str = "launcher",

@@ -37,7 +37,22 @@ def _outcome(report: Mapping) -> list[str]:
         return ["**A goto flight**: no scan, so the report holds no mission outcome.", ""]
     outcome = report.get("outcome", "unknown")
     reason = report.get("reason")
-    return [f"**Outcome: {outcome}**" + (f": {reason}." if reason else "."), ""]
+    lines = [f"**Outcome: {outcome}**" + (f": {reason}." if reason else ".")]
+    if report.get("degraded"):
+        lines += ["", f"**Verdict: {report.get('verdict', outcome)}** (see Degradation "
+                      "below)."]
+    elif "degradation" in report:
+        lines += ["", f"**Verdict: {report.get('verdict', outcome)}**: no drone lost, no "
+                      "wall-clock bound fired, no process stopped or missing."]
+    return [*lines, ""]
+
+
+def _degradation(report: Mapping) -> list[str]:
+    """Every fact that degraded the run, one bullet each (``degraded``)."""
+    reasons = report.get("degraded")
+    if not reasons:
+        return []
+    return ["", "## Degradation", "", *(f"- {r}" for r in reasons)]
 
 
 def _fleet(report: Mapping) -> str:
@@ -121,6 +136,8 @@ def _bus(bus: Mapping) -> str:
     if recorded:
         parts.append(f"{recorded.get('messages', NA)} recorded in "
                      f"{recorded.get('file', 'the recording')}")
+    for name, why in (bus.get("missing") or {}).items():
+        parts.append(f"no counts of {name} ({why})")
     return f"- Bus: {', '.join(parts)}" if parts else ""
 
 
@@ -183,13 +200,13 @@ def _figures(figures: Sequence[str]) -> list[str]:
 
 def render_summary(report: Mapping, figures: Sequence[str] = (),
                    title: str = "Mission summary") -> str:
-    """The summary's Markdown text: outcome and reason, drones and allocator, sim and wall
-    time, coverage against the lower bound, persons with rescue paths against the optimum,
-    collisions, map quality, planning, bus drops, then ``figures`` (paths relative to the
-    summary) as images."""
+    """The summary's Markdown text: outcome and reason, the verdict, drones and allocator, sim
+    and wall time, coverage against the lower bound, collisions, map quality, planning, bus
+    drops, what degraded the mission, persons with rescue paths against the optimum, the
+    drones, then ``figures`` (paths relative to the summary) as images."""
     lines = [f"# {title}", "", *_outcome(report), _fleet(report), _time(report),
-             *_coverage(report), *_health(report), *_persons(report), *_drones(report),
-             *_figures(figures)]
+             *_coverage(report), *_health(report), *_degradation(report), *_persons(report),
+             *_drones(report), *_figures(figures)]
     return "\n".join(lines) + "\n"
 
 

@@ -117,8 +117,10 @@ def write_run(run_dir: Path) -> None:
 # - planning: 5 calls; median of 1, 2, 3, 4, 10 ms is 3; p95 interpolates 4 + 0.8 * 6 = 8.8.
 FLOWN = 2 * math.sqrt(1.25) + 0.38 + math.sqrt(0.52 ** 2 + 0.1 ** 2)
 OPTIMAL = math.sqrt(2.9 ** 2 + 0.1 ** 2)
+NOTHING_DEGRADED = {"losses": [], "role_changes": [], "invalid_presence": 0, "silences": [],
+                    "failsafes": [], "world_silences": None, "launcher": []}
 EXPECTED: dict[str, Any] = {
-    "outcome": "complete", "reason": "every cell scanned",
+    "outcome": "complete", "reason": "every cell scanned", "verdict": "complete", "degraded": [],
     "sim_time_s": 20.0, "wall_time_s": 8.0, "real_time_factor": 2.5,
     "allocator": "balanced",
     "coverage": {"area_fraction": 8 / 11, "free_area_m2": 11.0, "seen_area_m2": 8.0,
@@ -150,7 +152,9 @@ EXPECTED: dict[str, Any] = {
     "planning": {"calls": 5, "legs": 8, "replans": 3, "unreachable": 1, "median_ms": 3.0,
                  "p95_ms": 8.8},
     "bus": {"dropped": DROPPED, "sent": SENT,
-            "recorded": {"file": "recording.mcap", "messages": 100, "per_key": PER_KEY}},
+            "recorded": {"file": "recording.mcap", "messages": 100, "per_key": PER_KEY},
+            "missing": {}},
+    "degradation": NOTHING_DEGRADED,
 }
 
 
@@ -178,7 +182,9 @@ def test_a_goto_run_has_no_mission_fields(tmp_path: Path) -> None:
     write_run(tmp_path)
     (tmp_path / "coordinator_results.json").write_text(json.dumps({}))
     report = evaluate_run(tmp_path)
-    assert list(report) == ["sim_time_s", "collisions", "drones", "map", "planning", "bus"]
+    assert list(report) == ["sim_time_s", "collisions", "drones", "map", "planning", "bus",
+                            "degraded", "degradation"]
+    assert report["degraded"] == [] and report["degradation"] == NOTHING_DEGRADED
     assert [d["role"] for d in report["drones"]] == ["scout", "scout", "scout"]
     assert [d["cells_scanned"] for d in report["drones"]] == [None, None, None]
     assert report["map"] == EXPECTED["map"] and report["planning"] == EXPECTED["planning"]
@@ -196,7 +202,8 @@ def test_a_missing_file_means_no_report(tmp_path: Path,
 def test_an_aborted_report_without_a_recording(tmp_path: Path) -> None:
     report = write_aborted_report(tmp_path, "the world process failed: exit status 1", 3.456)
     assert report == {"outcome": "aborted", "reason": "the world process failed: exit status 1",
-                      "wall_time_s": 3.46}
+                      "verdict": "aborted", "degraded": [], "wall_time_s": 3.46,
+                      "degradation": NOTHING_DEGRADED}
     assert json.loads((tmp_path / "report.json").read_text()) == report
 
 
@@ -213,7 +220,8 @@ def test_rewriting_keeps_the_wall_time_and_writes_figures_and_summary(tmp_path: 
 
 def test_rewriting_an_aborted_run_keeps_it_aborted(tmp_path: Path) -> None:
     write_run(tmp_path)
-    old = {"outcome": "aborted", "reason": "the world process failed", "wall_time_s": 2.5}
+    old = {"outcome": "aborted", "reason": "the world process failed", "verdict": "aborted",
+           "degraded": [], "wall_time_s": 2.5, "degradation": NOTHING_DEGRADED}
     (tmp_path / "report.json").write_text(json.dumps(old))
     assert main([str(tmp_path)]) == 0
     assert json.loads((tmp_path / "report.json").read_text()) == old
@@ -254,3 +262,162 @@ def test_the_module_exits_2_on_a_missing_directory(tmp_path: Path) -> None:
     done = run_module(str(tmp_path / "nowhere"))
     assert done.returncode == 2
     assert "report: error: " in done.stderr and "nowhere" in done.stderr
+
+
+# ---- a degraded run: the same run directory, but on the way d2 went silent and came back,
+# d3 was killed (its cells re-split), r1 was lost and d1 stood in for it, and the launcher had
+# to stop agent-d2 at the end. Every one of these must reach report.json and summary.md.
+
+LOSSES = [
+    {"drone": "d2", "role": "scout", "lost_at_s": 4.0, "reason": "silent past the world's bound",
+     "cells_left": 0, "resplit": {}, "rejoined_at_s": 6.5},
+    {"drone": "d3", "role": "scout", "lost_at_s": 8.0, "reason": "token withdrawn",
+     "cells_left": 2, "resplit": {"d1": 1, "d2": 1}, "rejoined_at_s": None},
+    {"drone": "r1", "role": "rescue", "lost_at_s": 8.5, "reason": "token withdrawn",
+     "cells_left": 0, "resplit": {}, "rejoined_at_s": None},
+]
+ROLE_CHANGES = [{"drone": "d1", "from": "scout", "to": "rescue", "at_s": 9.0,
+                 "in_place_of": "r1", "back_at_s": 12.0}]
+LAUNCHER_EVENTS = [
+    {"process": "agent-d3", "role": "agent", "id": "d3", "what": "died",
+     "detail": "exit status -9 (killed)", "exit": -9, "wall_s": 3.1},
+    {"process": "agent-d2", "role": "agent", "id": "d2", "what": "stopped",
+     "detail": "the mission was over but it had not exited 5 s later", "exit": -15,
+     "wall_s": 12.0},
+]
+WORLD_EVENTS = [  # sim time, kind, drone, detail; d3's silence and failsafe come first in
+    (7.9, "agent_silent", "d3", "no command for 0.5 s"),  # the recording, d2's first in time
+    (8.1, "failsafe", "d3", "hold, descend, motors off"),
+    (3.5, "agent_silent", "d2", "no command for 0.5 s"),
+    (6.0, "agent_back", "d2", ""),
+    (15.0, "failsafe_landed", "d3", ""),
+    (1.0, "collision", "d1", "not a bound"),
+]
+
+
+def write_degraded_run(run_dir: Path) -> None:
+    """``write_run`` with the degradation above: the coordinator's record, the world's count
+    and events (in a recording), the launcher's record, every process that ran, and d3's
+    results missing (it was killed)."""
+    from dataclasses import replace
+
+    from common.codec import encode
+    from common.config import load_config
+    from common.keys import Keys
+    from common.messages import WorldEvent
+    from coordinator.recorder import mission_metadata
+    from coordinator.recording import RecordingWriter
+
+    write_run(run_dir)
+    coord = json.loads((run_dir / "coordinator_results.json").read_text())
+    coord["degradation"] = {"losses": LOSSES, "role_changes": ROLE_CHANGES,
+                            "invalid_presence": 1}
+    (run_dir / "coordinator_results.json").write_text(json.dumps(coord))
+    world = json.loads((run_dir / "world_results.json").read_text())
+    world["silences"] = 2
+    (run_dir / "world_results.json").write_text(json.dumps(world))
+    (run_dir / "recorder_results.json").write_text(json.dumps(
+        {"messages": 50, "per_key": PER_KEY}))
+    (run_dir / "launcher.json").write_text(json.dumps({"events": LAUNCHER_EVENTS}))
+    processes = [{"role": role, "id": node} for role, node in (
+        ("recorder", "recorder"), ("world", "world"), ("coordinator", "coordinator"),
+        ("agent", "d1"), ("agent", "d2"), ("agent", "d3"), ("agent", "r1"),
+        ("dashboard", "dashboard"))]
+    (run_dir / "processes.json").write_text(json.dumps(processes))
+    cfg = replace(load_config(), name="deg")
+    writer = RecordingWriter(run_dir / "recording.mcap", mission_metadata(cfg))
+    for t, kind, drone, detail in WORLD_EVENTS:
+        writer.write(Keys("deg").world_event,
+                     encode(WorldEvent("world", round(t * 48), t, kind, drone, detail)), t, 0)
+    writer.close()
+
+
+DEGRADED = [
+    "scout d2 lost at 4.0 s (silent past the world's bound); rejoined at 6.5 s",
+    "scout d3 lost at 8.0 s (token withdrawn); its 2 cells left re-split: d1 1, d2 1; "
+    "never rejoined",
+    "rescue drone r1 lost at 8.5 s (token withdrawn); never rejoined",
+    "d1 changed from scout to rescue at 9.0 s in place of r1; back to scout at 12.0 s",
+    "the world's bound on d2's commands (0.5 s wall) fired at 3.5 s; its agent answered "
+    "again at 6.0 s",
+    "the world's bound on d3's commands (0.5 s wall) fired at 7.9 s; its agent never "
+    "answered again",
+    "d3 flew the world's failsafe from 8.1 s, landed at 15.0 s",
+    "1 liveliness token of no identity of the mission ignored by the coordinator",
+    "the launcher: agent-d3 died: exit status -9 (killed)",
+    "the launcher: agent-d2 stopped: the mission was over but it had not exited 5 s later",
+    "bus: no message counts of agent_d3 (no agent_d3.json: agent-d3 died: exit status -9 "
+    "(killed))",
+    "bus: the recording holds 50 of the 54 messages sent",
+]
+VERDICT = ("complete, degraded: 3 drone losses (d2, d3, r1), rejoined: d2; d1 stood in as "
+           "rescue for r1; the world's command bound fired 2x (d2, d3); failsafe: d3; died: "
+           "agent-d3; stopped by the launcher: agent-d2; 1 invalid liveliness token; no "
+           "message counts of agent_d3; the recording is short of 4 messages")
+
+
+def test_a_degraded_run_names_every_loss_rejoin_bound_and_stop(tmp_path: Path,
+                                                               capsys: pytest.CaptureFixture[str]
+                                                               ) -> None:
+    from scripts.analysis.report import write_figures_and_summary
+
+    write_degraded_run(tmp_path)
+    report = write_report(tmp_path, 8.0)
+    assert report is not None
+    assert report["outcome"] == "complete"  # the outcome stays as the coordinator said it
+    assert report["verdict"] == VERDICT
+    assert report["degraded"] == DEGRADED
+    assert list(report)[:4] == ["outcome", "reason", "verdict", "degraded"]
+    assert list(report)[-1] == "degradation"
+    assert report["degradation"] == {
+        "losses": LOSSES, "role_changes": ROLE_CHANGES, "invalid_presence": 1,
+        "silences": [{"drone": "d2", "silent_at_s": 3.5, "back_at_s": 6.0,
+                      "detail": "no command for 0.5 s"},
+                     {"drone": "d3", "silent_at_s": 7.9, "back_at_s": None,
+                      "detail": "no command for 0.5 s"}],
+        "failsafes": [{"drone": "d3", "at_s": 8.1, "landed_at_s": 15.0}],
+        "world_silences": 2, "launcher": LAUNCHER_EVENTS}
+    assert report["bus"]["missing"] == {
+        "agent_d3": "no agent_d3.json: agent-d3 died: exit status -9 (killed)"}
+    assert json.loads((tmp_path / "report.json").read_text()) == report
+    capsys.readouterr()
+    write_figures_and_summary(tmp_path, report)
+    err = capsys.readouterr().err.splitlines()
+    assert err[0] == f"launcher: warning: mission {VERDICT}"
+    assert [line.strip() for line in err[1:]] == DEGRADED
+    summary = (tmp_path / "summary.md").read_text()
+    assert f"**Verdict: {VERDICT}**" in summary
+    section = summary.split("## Degradation\n\n", 1)[1].split("\n\n", 1)[0].splitlines()
+    assert section == [f"- {r}" for r in DEGRADED]
+    assert "no counts of agent_d3 (no agent_d3.json: agent-d3 died" in summary
+
+
+def test_an_undegraded_run_says_so_and_prints_no_warning(tmp_path: Path,
+                                                          capsys: pytest.CaptureFixture[str]
+                                                          ) -> None:
+    from scripts.analysis.report import write_figures_and_summary
+
+    write_run(tmp_path)
+    report = write_report(tmp_path, 8.0)
+    assert report is not None and report["verdict"] == "complete"
+    capsys.readouterr()
+    write_figures_and_summary(tmp_path, report)
+    assert "warning" not in capsys.readouterr().err
+    summary = (tmp_path / "summary.md").read_text()
+    assert "**Verdict: complete**: no drone lost, no wall-clock bound fired" in summary
+    assert "## Degradation" not in summary
+
+
+def test_an_aborted_report_lists_what_degraded_the_mission_before(tmp_path: Path) -> None:
+    write_degraded_run(tmp_path)
+    report = write_aborted_report(tmp_path, "the world process failed", 2.0)
+    assert report["verdict"].startswith("aborted, degraded: 3 drone losses (d2, d3, r1)")
+    assert report["degraded"] == [r for r in DEGRADED if not r.startswith("bus: ")]
+    assert report["degradation"]["silences"][1]["drone"] == "d3"
+    assert "sim_time_s" not in report  # the recording holds no mission status
+
+
+def test_old_run_directories_have_no_degradation_record(tmp_path: Path) -> None:
+    write_run(tmp_path)  # no "degradation", no silences count, no recording, no launcher.json
+    report = evaluate_run(tmp_path)
+    assert report["verdict"] == "complete" and report["degradation"] == NOTHING_DEGRADED
