@@ -3,9 +3,15 @@
 Run through ``scripts/replay.sh RUN_DIR`` (``python -m scripts.replay``). Starts, as separate
 processes on loopback, a recorder (into ``--out``, by default ``RUN_DIR/replay``), the dashboard
 (unless ``--no-dashboard``) and the replayer, which feeds ``RUN_DIR/recording.mcap`` back at
-``--speed`` under the mission name ``<name>-replay``. When it is done, the new recording is read
-back: the ground coverage is made again from the replayed drone states (``replay_report.json``,
-next to the figures), to compare with the run's own ``report.json``.
+``--speed`` under the mission name ``<name>-replay``. When it is done and the recorder has
+written what it heard, the new recording is read back and checked against the source: every
+recorded message must have come back over the bus, on its key, with its payload
+(``check_replay``); the ground coverage is made again from the replayed drone states
+(``replay_report.json``, next to the figures), to compare with the run's own ``report.json``.
+
+Exit status: 0 every message came back; 1 a process failed, or messages are missing (named per
+key on standard error, with where the replayed recording ends); 2 a bad option; 130
+interrupted.
 """
 
 from __future__ import annotations
@@ -14,16 +20,19 @@ import argparse
 import json
 import signal
 import sys
-from dataclasses import asdict, replace
+import time
+from collections import Counter
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 from common.bus_layout import Layout, bus_args, free_port
 from common.files import write_json
-from common.keys import valid_name
+from common.keys import Keys, valid_name
 from common.process import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE
 from common.supervisor import GRACE_S, Child, Supervisor, tail
 from coordinator.recorder import READY, RECORDING
-from coordinator.recording import read_recording
+from coordinator.recording import Recording, read_recording
+from coordinator.replay import moved
 from scripts.analysis.figures import draw_coverage_time, draw_map_paths
 from scripts.analysis.mission_log import (
     MissionLog,
@@ -36,6 +45,82 @@ from world.coverage import GroundCoverage
 from world.forest import Forest, mission_forest
 
 ROOT = Path(__file__).resolve().parent.parent
+QUIET_S = 1.0  # wall s without the replay's recording growing: the recorder has caught up
+CATCH_UP_S = 60.0  # wall s at most to wait for that after the replayer is done
+
+
+@dataclass
+class ReplayCheck:
+    """What came back of a replay: of the ``expected`` messages of the source recording (those
+    the replayer sends: its mission's keys), per key (the replay's) the ``missing`` ones (by
+    payload: a message counts back only with its key and its payload) and the ``extra`` ones
+    the replay's recording holds besides; where each recording ends [sim s]."""
+
+    expected: int
+    came_back: int
+    missing: dict[str, int] = field(default_factory=dict)
+    extra: dict[str, int] = field(default_factory=dict)
+    source_end_s: float = 0.0
+    replay_end_s: float = 0.0
+
+    @property
+    def complete(self) -> bool:
+        return not self.missing
+
+    def record(self) -> dict:
+        return {"complete": self.complete, "expected": self.expected,
+                "came_back": self.came_back, "missing": self.missing, "extra": self.extra,
+                "source_end_s": round(self.source_end_s, 3),
+                "replay_end_s": round(self.replay_end_s, 3)}
+
+    def problem(self) -> str:
+        """The missing messages in words ("" when none is)."""
+        if self.complete:
+            return ""
+        lost = sum(self.missing.values())
+        keys = ", ".join(f"{k} {n}" for k, n in sorted(self.missing.items(),
+                                                        key=lambda kv: (-kv[1], kv[0])))
+        return (f"{lost} of {self.expected} messages did not come back over the bus "
+                f"({keys}); the replayed recording ends at {self.replay_end_s:.1f} s of "
+                f"{self.source_end_s:.1f} s sim")
+
+
+def check_replay(source: Recording, replayed: Recording, old: str, new: str) -> ReplayCheck:
+    """Compare the replay's recording ``replayed`` (mission ``new``) with ``source`` (mission
+    ``old``): every source message on a key of ``old`` must be in it, moved to ``new``, with
+    the same payload, as often as in the source."""
+    old_keys, new_keys = Keys(old), Keys(new)
+    wanted: Counter[tuple[str, bytes]] = Counter()
+    for m in source.messages:
+        key = moved(m.key, old_keys, new_keys)
+        if key is not None:
+            wanted[(key, m.payload)] += 1
+    got = Counter((m.key, m.payload) for m in replayed.messages)
+    missing: Counter[str] = Counter()
+    for (key, _), n in (wanted - got).items():
+        missing[key] += n
+    extra: Counter[str] = Counter()
+    for (key, _), n in (got - wanted).items():
+        extra[key] += n
+    expected = sum(wanted.values())
+    return ReplayCheck(expected, expected - sum(missing.values()), dict(sorted(missing.items())),
+                       dict(sorted(extra.items())),
+                       max((m.sim_time_s for m in source.messages), default=0.0),
+                       max((m.sim_time_s for m in replayed.messages), default=0.0))
+
+
+def wait_written(path: Path, quiet_s: float = QUIET_S, limit_s: float = CATCH_UP_S) -> None:
+    """Wait until ``path`` (a recording, flushed record by record) has not grown for
+    ``quiet_s`` wall s, at most ``limit_s``: the recorder has written what it heard."""
+    deadline = time.monotonic() + limit_s
+    size, since = -1, time.monotonic()
+    while time.monotonic() < deadline:
+        now_size = path.stat().st_size if path.exists() else -1
+        if now_size != size:
+            size, since = now_size, time.monotonic()
+        elif time.monotonic() - since >= quiet_s:
+            return
+        time.sleep(0.1)
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
@@ -113,6 +198,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"replay: the replayer failed (exit status {code}); see {replayer.log}\n"
                   f"{tail(replayer.log)}", file=sys.stderr)
             return EXIT_FAILED
+        wait_written(out / RECORDING)  # what the recorder still had in hand
         for role, wait_s in (("dashboard", GRACE_S), ("recorder", 0.0)):
             for child in children:
                 if child.role == role:
@@ -124,7 +210,7 @@ def main(argv: list[str] | None = None) -> int:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
         sup.stop_all()
-    return write_replay_report(args.run_dir, out, len(recording.messages))
+    return write_replay_report(args.run_dir, out, recording)
 
 
 def draw_replay_figures(out: Path, log: MissionLog, seen: GroundCoverage,
@@ -132,6 +218,8 @@ def draw_replay_figures(out: Path, log: MissionLog, seen: GroundCoverage,
     """Fig. 1 and coverage against time, from the replayed messages alone (and the forest)."""
     history = seen.history()
     drones = {d: history[d] for d in log.cfg.all_drone_ids}
+    if log.map_states is None:
+        raise ValueError("the replay's log was read without the map")
     figures = [
         draw_map_paths(out / "fig1_map_paths.png", log.map_states, log.cfg.map.resolution_m,
                        forest.trees, forest.persons, log.tracks(), cell_m=log.cfg.coverage.cell_m,
@@ -141,18 +229,22 @@ def draw_replay_figures(out: Path, log: MissionLog, seen: GroundCoverage,
     return [f.name for f in figures]
 
 
-def write_replay_report(run_dir: Path, out: Path, source_messages: int) -> int:
-    """Read the replay's own recording back and judge the coverage it shows."""
+def write_replay_report(run_dir: Path, out: Path, source: Recording) -> int:
+    """Read the replay's own recording back, check it against ``source`` (``check_replay``)
+    and judge the coverage it shows; ``EXIT_FAILED``, said on standard error, when messages
+    are missing."""
     replayed = read_recording(out / RECORDING)
     log = read_log(replayed)
+    check = check_replay(source, replayed, mission_config(source).name, log.cfg.name)
     forest = mission_forest(log.cfg)
     seen = replay_coverage(log, forest)
     coverage = replayed_coverage_figures(log, seen)
-    report = {"source": str(run_dir), "source_messages": source_messages,
+    report = {"source": str(run_dir), "source_messages": len(source.messages),
               "replayed_messages": len(replayed.messages), "invalid_messages": log.invalid,
-              "coverage": coverage, "figures": draw_replay_figures(out, log, seen, forest)}
+              "check": check.record(), "coverage": coverage,
+              "figures": draw_replay_figures(out, log, seen, forest)}
     write_json(out / "replay_report.json", report)
-    line = (f"replay: {len(replayed.messages)} of {source_messages} messages came back over the "
+    line = (f"replay: {check.came_back} of {check.expected} messages came back over the "
             f"bus; coverage {100 * coverage['area_fraction']:.2f} %")
     original = run_dir / "report.json"
     if original.exists():
@@ -160,6 +252,9 @@ def write_replay_report(run_dir: Path, out: Path, source_messages: int) -> int:
         if was is not None:
             line += f" (the run's report: {100 * was:.2f} %)"
     print(f"{line}; report in {out / 'replay_report.json'}", flush=True)
+    if not check.complete:
+        print(f"replay: error: {check.problem()}", file=sys.stderr, flush=True)
+        return EXIT_FAILED
     return EXIT_OK
 
 
