@@ -83,6 +83,7 @@ class DroneTrack:
     replans: int | None = None
     token: bool | None = None  # liveliness: None before any news
     silent: bool = False
+    landed: bool = False  # the world's failsafe landed it (motors off), its agent not back
     rescuing: bool = False  # a scout sent to a person (no rescue drone left)
     next_trail_sim_s: float = -math.inf
 
@@ -93,9 +94,24 @@ class DroneTrack:
         return cls(drone_id, role, index, deque(maxlen=points))
 
     @property
+    def failsafe(self) -> bool:
+        """The world flies it on its failsafe (its newest state says so), not landed yet."""
+        return self.state is not None and self.state.failsafe and not self.landed
+
+    @property
     def airborne(self) -> bool:
-        """Its agent reports an airborne mode (take-off to landing)."""
-        return self.status is not None and self.status.mode in AIRBORNE
+        """Flying: its agent reports an airborne mode (take-off to landing) and the world
+        neither flies it on the failsafe nor landed it so (an agent gone says no more)."""
+        return (self.status is not None and self.status.mode in AIRBORNE
+                and not self.failsafe and not self.landed)
+
+    @property
+    def role_name(self) -> str:
+        """Its role now in words: ``scout``, ``rescue drone``, or ``scout standing in as
+        rescue drone`` (a scout sent to a person)."""
+        if self.role is Role.RESCUE:
+            return "rescue drone"
+        return "scout standing in as rescue drone" if self.rescuing else "scout"
 
     def on_state(self, msg: DroneState, wall_s: float) -> bool:
         """Take the world's state of the drone, arrived at ``wall_s``; False if it is older

@@ -5,13 +5,15 @@
 a clock. Everything it shows is derived from those inputs: sim time [s], real-time factor,
 coverage and its ETA, one ``DroneRow`` per configured drone (each followed by a
 ``coordinator.dashboard.drones.DroneTrack``), the shared map as a uint8
-``common.grid.Cell`` grid, the persons found and a bounded log of event lines.
+``common.grid.Cell`` grid, the persons found and a bounded log of event lines in sim-time
+order.
 
 Positions are metres in the world frame, origin at the base corner (0, 0), x east, y north.
 """
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections import Counter, deque
 from dataclasses import dataclass, field
@@ -102,7 +104,7 @@ class DashboardState:
         for role, ids in ((Role.SCOUT, cfg.drone_ids), (Role.RESCUE, cfg.rescuer_ids)):
             for i, d in enumerate(ids):
                 self.drones[d] = DroneTrack.of(d, role, i)
-        self.events: deque[EventLine] = deque(maxlen=self.event_lines)
+        self.events: list[EventLine] = []  # in sim-time order, the last ``event_lines``
         self.persons: dict[int, PersonMark] = {}
         self.drone_cells: dict[str, int] = {}
         self._rtf_samples: deque[tuple[float, float]] = deque()
@@ -217,8 +219,13 @@ class DashboardState:
         return rows
 
     def airborne(self) -> int:
-        """Drones whose agent reports an airborne mode (take-off to landing)."""
+        """Drones flying: their agent reports an airborne mode (take-off to landing) and the
+        world neither flies them on the failsafe nor landed them so."""
         return sum(1 for t in self.drones.values() if t.airborne)
+
+    def in_failsafe(self) -> int:
+        """Drones the world flies on its failsafe now (not landed yet)."""
+        return sum(1 for t in self.drones.values() if t.failsafe)
 
     def dropped_by(self) -> dict[str, int]:
         """Invalid messages dropped so far, as the coordinator's and each agent's statuses say
@@ -323,7 +330,8 @@ class DashboardState:
             if mark is not None:
                 mark.status = PersonStatus.UNREACHABLE
         elif kind == MissionEventKind.DRONE_LOST:
-            text = f"drone {d} lost: {msg.detail}"
+            lost = self.drones.get(d)
+            text = f"{lost.role_name if lost is not None else 'drone'} {d} lost: {msg.detail}"
             if mark is not None and mark.status is PersonStatus.DISPATCHED:
                 mark.status = PersonStatus.FOUND  # it waits for another rescue drone
         else:
@@ -350,6 +358,10 @@ class DashboardState:
                  EventKind.FAILSAFE_LANDED: f"{d} failsafe landed{detail}"}
         if track is not None and kind in (EventKind.AGENT_SILENT, EventKind.AGENT_BACK):
             track.silent = kind == EventKind.AGENT_SILENT
+            if kind == EventKind.AGENT_BACK:
+                track.landed = False  # it flies again under its agent
+        if track is not None and kind == EventKind.FAILSAFE_LANDED:
+            track.landed = True
         if kind == EventKind.STOPPED:
             self.world_stopped = True
             if self.finished_wall_s is None:
@@ -387,4 +399,10 @@ class DashboardState:
         return self.map.gaps_skipped
 
     def _log(self, sim_time: float, kind: str, text: str) -> None:
-        self.events.append(EventLine(sim_time, str(kind), text))
+        """Add an event line in sim-time order (the world's, the coordinator's and the agents'
+        messages arrive each in their own order), after those of the same time; keep the
+        last ``event_lines``."""
+        line = EventLine(sim_time, str(kind), text)
+        bisect.insort_right(self.events, line, key=lambda e: e.sim_time)
+        if len(self.events) > self.event_lines:
+            del self.events[:len(self.events) - self.event_lines]

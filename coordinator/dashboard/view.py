@@ -87,6 +87,14 @@ def _num(value: float | None, digits: int = 1) -> str:
     return "-" if value is None else f"{value:.{digits}f}"
 
 
+def flying_text(state: DashboardState) -> str:
+    """``2/4``: drones flying of all (landed ones and those on the world's failsafe left
+    out), with ``(1 failsafe)`` when the world flies any on its failsafe."""
+    text = f"{state.airborne()}/{len(state.drones)}"
+    failsafe = state.in_failsafe()
+    return text + (f" ({failsafe} failsafe)" if failsafe else "")
+
+
 def status_line(state: DashboardState, now_wall_s: float) -> str:
     """One plain line: phase, sim time, coverage, drones flying, persons, real-time factor,
     invalid messages the coordinator and the agents dropped."""
@@ -96,7 +104,7 @@ def status_line(state: DashboardState, now_wall_s: float) -> str:
     return (f"{state.phase or 'no status'} | sim {state.sim_time:.1f} s"
             f" | coverage {'-' if cov is None else f'{100 * cov:.1f} %'}"
             f" | {eta_text(state, now_wall_s)}"
-            f" | flying {state.airborne()}/{len(state.drones)}"
+            f" | flying {flying_text(state)}"
             f" | persons {found} found {served} served | rtf {_num(rtf, 2)}"
             f" | dropped {sum(state.dropped_by().values())}")
 
@@ -123,7 +131,7 @@ def header(state: DashboardState, now_wall_s: float) -> Panel:
         f"  sim {state.sim_time:.1f} s  wall {state.wall_elapsed(now_wall_s):.1f} s",
         f"  RTF {_num(state.rtf(now_wall_s), 2)}x",
         f"  persons {found} found / {served} served",
-        f"  flying {state.airborne()}/{len(state.drones)}", no_wrap=True, overflow="ellipsis")
+        f"  flying {flying_text(state)}", no_wrap=True, overflow="ellipsis")
     for role, label in ((WORLD, "world"), (COORDINATOR, "coord")):
         up = state.processes.get(role)
         text.append(f"  {label} ")
@@ -300,14 +308,13 @@ class MapPicture:
 
     def __rich_console__(self, console: Console, options: ConsoleOptions) -> RenderResult:
         styles: dict[str, Style] = {}
-        for i, row in enumerate(self.runs):
-            if i:
-                yield Segment.line()
+        for row in self.runs:
             for chars, name in row:
                 style = styles.get(name)
                 if style is None:
                     style = styles[name] = console.get_style(name) if name else Style.null()
                 yield Segment(chars, style)
+            yield Segment.line()  # every row ends: what follows (the legend) starts below
 
     def __rich_measure__(self, console: Console, options: ConsoleOptions) -> Measurement:
         return Measurement(self.cols, self.cols)
@@ -334,16 +341,74 @@ def map_canvas(state: DashboardState, rows_: list[DroneRow], cols: int, rows: in
     return canvas
 
 
+def legend_items(rows: list[DroneRow]) -> list[tuple[str, str, str]]:
+    """What the map's glyphs and colours mean, as (glyph, its style, meaning): the map
+    cells, the coverage cells' backgrounds, each drone's marker, the trails and persons."""
+    items = [(GLYPHS[Cell.OCCUPIED], MAP_STYLES[Cell.OCCUPIED], "trunk"),
+             (GLYPHS[Cell.UNKNOWN], MAP_STYLES[Cell.UNKNOWN], "unknown"),
+             ("  ", COVERAGE_BG[1], "cell scanned"), ("  ", COVERAGE_BG[2], "cell unreachable")]
+    items += [(r.marker, f"bold black on {drone_colour(r)}", f"{r.role.value} {r.drone_id}")
+              for r in rows]
+    items += [(SCOUT_TRAIL, "", "trail"), (RESCUE_TRAIL, f"bold {RESCUE_COLOUR}", "rescue trail")]
+    names = {PersonStatus.FOUND: "person found", PersonStatus.DISPATCHED: "rescue on its way",
+             PersonStatus.SERVED: "served", PersonStatus.UNREACHABLE: "unreachable person"}
+    items += [(glyph, style, names[status]) for status, (glyph, style) in PERSON_GLYPHS.items()]
+    return items
+
+
+def legend_lines(items: list[tuple[str, str, str]], width: int) -> list[Text]:
+    """The legend packed into lines of at most ``width`` characters, two spaces between
+    entries (none at all when an entry does not fit)."""
+    lines: list[Text] = []
+    line = Text(no_wrap=True)
+    for glyph, style, label in items:
+        size = len(glyph) + 1 + len(label)
+        if size > width:
+            return []
+        if line.cell_len and line.cell_len + 2 + size > width:
+            lines.append(line)
+            line = Text(no_wrap=True)
+        if line.cell_len:
+            line.append("  ")
+        line.append(glyph, style)
+        line.append(" " + label, "dim")
+    if line.cell_len:
+        lines.append(line)
+    return lines
+
+
+MIN_MAP_ROWS = 4  # fewer map rows than this and the legend is left out
+
+
+def map_layout(state: DashboardState, rows: list[DroneRow], max_cols: int, inside: int
+               ) -> tuple[int, int, list[Text]]:
+    """Map characters (columns, rows) and the legend lines below it, in ``max_cols`` x
+    ``inside`` characters: the legend is packed to the map's width, the map shrunk to leave
+    it room (the legend left out when the map would get fewer than ``MIN_MAP_ROWS``)."""
+    items = legend_items(rows)
+    cols, map_rows = map_size(state, max_cols, inside)
+    legend: list[Text] = []
+    for _ in range(3):  # a narrower map may need one more legend line: settles in two
+        legend = legend_lines(items, cols)
+        if not legend or inside - len(legend) < MIN_MAP_ROWS:
+            return (*map_size(state, max_cols, inside), [])
+        cols, map_rows = map_size(state, max_cols, inside - len(legend))
+        if len(legend_lines(items, cols)) == len(legend):
+            break
+    return cols, map_rows, legend_lines(items, cols)
+
+
 def map_and_events(state: DashboardState, rows: list[DroneRow], width: int, height: int
                    ) -> Table:
-    """The map panel beside the event log panel, both ``height`` lines."""
-    cols, map_rows = map_size(state, max(1, width - MIN_EVENTS_WIDTH - 4), height - 2)
+    """The map panel (the map and its legend) beside the event log panel, both ``height``
+    lines."""
+    cols, map_rows, legend = map_layout(state, rows, max(1, width - MIN_EVENTS_WIDTH - 4),
+                                        height - 2)
     map_width = cols + 2
     canvas = map_canvas(state, rows, cols, map_rows)
-    legend = (f"█ trunk ░ unknown {SCOUT_TRAIL} trail {RESCUE_TRAIL} rescue P person + served")
-    map_panel = Panel(canvas.renderable(), title=f"map  seq {state.map_seq}", title_align="left",
-                      subtitle=Text(legend) if len(legend) + 6 <= cols else None,
-                      width=map_width, height=height, box=box.ROUNDED, padding=0)
+    map_panel = Panel(Group(canvas.renderable(), *legend), title=f"map  seq {state.map_seq}",
+                      title_align="left", width=map_width, height=height, box=box.ROUNDED,
+                      padding=0)
     grid = Table.grid(padding=0)
     grid.add_column(width=map_width, no_wrap=True)
     grid.add_column(width=max(1, width - map_width), no_wrap=True)
@@ -351,14 +416,57 @@ def map_and_events(state: DashboardState, rows: list[DroneRow], width: int, heig
     return grid
 
 
+TIME_COLUMN = 11  # "  123.4 s  " before each event's text
+
+
+def wrap_words(text: str, width: int) -> list[str]:
+    """``text`` in lines of at most ``width`` characters, broken between words (a word
+    longer than a line broken inside it)."""
+    width = max(1, width)
+    out: list[str] = []
+    line = ""
+    for word in text.split():
+        while len(word) > width:
+            if line:
+                out.append(line)
+                line = ""
+            out.append(word[:width])
+            word = word[width:]
+        if line and len(line) + 1 + len(word) > width:
+            out.append(line)
+            line = word
+        else:
+            line = f"{line} {word}" if line else word
+    return [*out, line] if line or not out else out
+
+
 def event_log(state: DashboardState, width: int, height: int) -> Panel:
-    lines = list(state.events)[-max(0, height - 2):] if height > 2 else []
+    """The newest events that fit, in sim-time order, each wrapped under its text (the
+    time column left clear) rather than cut."""
+    room = max(0, height - 2)
+    inner = max(1, width - 4 - TIME_COLUMN)  # borders and padding
+    picked: list[tuple[float, str, list[str]]] = []
+    used = 0
+    for line in reversed(state.events):
+        if used >= room:
+            break
+        parts = wrap_words(line.text, inner)
+        if used + len(parts) > room:
+            if picked:
+                break  # an older event is left out whole rather than shown in part
+            parts = parts[:room]
+        picked.append((line.sim_time, line.kind, parts))
+        used += len(parts)
     text = Text(no_wrap=True, overflow="ellipsis")
-    for i, line in enumerate(lines):
-        if i:
-            text.append("\n")
-        text.append(f"{line.sim_time:7.1f} s  ", "dim")
-        text.append(line.text, EVENT_STYLES.get(line.kind, ""))
+    first = True
+    for sim_time, kind, parts in reversed(picked):
+        style = EVENT_STYLES.get(kind, "")
+        for k, part in enumerate(parts):
+            if not first:
+                text.append("\n")
+            first = False
+            text.append(f"{sim_time:7.1f} s  " if k == 0 else " " * TIME_COLUMN, "dim")
+            text.append(part, style)
     ignored = sum(state.ignored.values())
     notes = [f"ignored {ignored}"] if ignored else []
     if state.bus_rejects:

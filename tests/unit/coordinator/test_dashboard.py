@@ -24,10 +24,14 @@ from common.messages import (
 from coordinator.dashboard.drones import TRAIL_POINTS, Link, Role
 from coordinator.dashboard.state import DashboardState
 from coordinator.dashboard.view import (
+    COVERAGE_BG,
     MIN_EVENTS_WIDTH,
+    TIME_COLUMN,
     MapCanvas,
+    event_log,
+    legend_items,
     map_canvas,
-    map_size,
+    map_layout,
     render,
     status_line,
 )
@@ -180,7 +184,7 @@ def test_events_are_logged_with_their_sim_time(cfg) -> None:
                      "12.0 s  person 1 found by d2 at (14.0, 7.5)",
                      "12.0 s  r1 dispatched to person 1",
                      "13.0 s  cell (9, 1) unreachable: inside obstacles",
-                     "14.0 s  drone d3 lost: d3 lost with 5 cells left; re-splitting",
+                     "14.0 s  scout d3 lost: d3 lost with 5 cells left; re-splitting",
                      "14.5 s  d1 collision: hit tree 12",
                      "20.0 s  relief delivered to person 1 by r1"):
         assert expected in text, expected
@@ -284,8 +288,8 @@ def test_the_rendered_map_shows_trunks_drones_trails_and_persons_in_place(cfg) -
     top = next(i for i, line in enumerate(lines) if line.startswith("╭─ map"))
     width = lines[top].index("╮") - 1
     inside = next(i for i in range(top + 1, len(lines)) if lines[i].startswith("╰")) - top - 1
-    cols, rows = map_size(state, 120 - MIN_EVENTS_WIDTH - 4, inside)
-    assert width == cols and rows <= inside
+    cols, rows, legend = map_layout(state, state.rows(0.0), 120 - MIN_EVENTS_WIDTH - 4, inside)
+    assert width == cols and rows + len(legend) <= inside and legend
     drawn = [line[1:1 + width] for line in lines[top + 1:top + 1 + rows]]
     canvas = MapCanvas(state, width, rows)
 
@@ -336,3 +340,85 @@ def test_the_drops_each_process_counted_show_in_the_event_log_and_the_plain_line
     assert state.dropped_by()["coordinator"] == 7 and state.dropped_by()["d2"] == 3
     assert "dropped 10" in status_line(state, 1.0)
     assert "dropped coordinator 7 d2 3" in text_of(render(state, 1.0, 140, 60))
+
+
+def test_flying_leaves_out_drones_landed_or_on_the_failsafe(cfg) -> None:
+    state = flying_state(cfg)  # three scouts flying, r1 idle at the base
+    assert state.airborne() == 3 and "flying 3/4 |" in status_line(state, 0.5)
+    # d3's agent died: its last status still says flying, but the world flies the failsafe
+    state.on_message(KEY, drone_state("d3", 11.0, (16.0, 7.0, 3.0), failsafe=True), 0.6)
+    assert state.airborne() == 2 and state.in_failsafe() == 1
+    assert "flying 2/4 (1 failsafe) |" in status_line(state, 0.7)
+    assert "persons 0 found / 0 served  flying 2/4 (1 failsafe)" in text_of(
+        render(state, 0.7, 160, 40), width=160)  # the header
+    state.on_message(KEY, WorldEvent("world", 700, 14.6, "failsafe_landed", "d3", ""), 0.8)
+    assert state.airborne() == 2 and state.in_failsafe() == 0
+    state.on_message(KEY, agent_status("d2", 15.0, "landed"), 0.9)
+    assert "flying 1/4 |" in status_line(state, 1.0)
+    state.on_message(KEY, WorldEvent("world", 800, 16.0, "agent_back", "d3", ""), 1.0)
+    state.on_message(KEY, drone_state("d3", 16.1, (16.0, 7.0, 0.3)), 1.0)
+    state.on_message(KEY, agent_status("d3", 16.1, "takeoff"), 1.0)
+    assert state.airborne() == 2  # back under its agent, taking off again
+
+
+def test_a_loss_names_the_drones_role_at_the_time(cfg) -> None:
+    state = flying_state(cfg)
+    state.on_message(KEY, event("drone_lost", 11.0, "r1", detail="token withdrawn"), 0.1)
+    state.on_message(KEY, event("rescue_dispatched", 11.5, "d1", 1, (5.0, 5.0, 0.0)), 0.1)
+    state.on_message(KEY, event("drone_lost", 12.0, "d1", detail="token withdrawn"), 0.1)
+    state.on_message(KEY, event("drone_lost", 13.0, "d2", detail="silent"), 0.1)
+    texts = [e.text for e in state.events if e.kind == "drone_lost"]
+    assert texts == ["rescue drone r1 lost: token withdrawn",
+                     "scout standing in as rescue drone d1 lost: token withdrawn",
+                     "scout d2 lost: silent"]
+
+
+def test_events_are_listed_in_sim_time_order_whatever_order_they_came_in(cfg) -> None:
+    state = flying_state(cfg)
+    state.on_message(KEY, WorldEvent("world", 700, 14.5, "collision", "d1", "hit tree 12"), 1.0)
+    state.on_message(KEY, event("person_found", 12.0, "d2", 1, (14.0, 7.5, 0.0)), 1.1)
+    state.on_message(KEY, agent_status("d3", 13.0, "flying", replans=1), 1.2)
+    state.on_message(KEY, event("relief_delivered", 12.0, "r1", 1, (14.0, 7.5, 0.0)), 1.3)
+    assert [e.sim_time for e in state.events] == [12.0, 12.0, 13.0, 14.5]
+    assert state.events[0].kind == "person_found"  # of the same time, first come first
+    text = text_of(render(state, 1.5, 160, 40), width=160)
+    at = [text.index(s) for s in ("person 1 found by d2", "relief delivered to person 1",
+                                  "d3 replanned", "d1 collision")]
+    assert at == sorted(at)
+    small = DashboardState(cfg, event_lines=3)
+    for t in (5.0, 1.0, 4.0, 2.0, 3.0):
+        small.on_message(KEY, WorldEvent("world", round(t * 48), t, "collision", "d1", ""), 0.0)
+    assert [e.sim_time for e in small.events] == [3.0, 4.0, 5.0]  # the latest three
+
+
+def test_a_long_event_wraps_under_its_text_instead_of_being_cut(cfg) -> None:
+    state = flying_state(cfg)
+    detail = " ".join(f"word{i:02d}" for i in range(40))  # 279 characters
+    state.on_message(KEY, event("drone_lost", 20.0, "d2", detail=detail), 0.1)
+    state.on_message(KEY, event("person_found", 21.0, "d1", 2, (3.0, 3.0, 0.0)), 0.1)
+    width = 60
+    lines = text_of(event_log(state, width, 20), width=width).splitlines()
+    body = [line[2:-2] for line in lines[1:-1]]  # inside the borders and padding
+    assert "…" not in "".join(lines) and all(len(line) <= width for line in lines)
+    first = next(i for i, line in enumerate(body) if "scout d2 lost" in line)
+    assert body[first].startswith("   20.0 s  scout d2 lost: word00")
+    rest = [line for line in body[first + 1:] if line.strip()][:-1]  # up to person 2's
+    assert rest and all(line.startswith(" " * TIME_COLUMN) for line in rest)
+    words = " ".join(line.strip() for line in body[first:first + 1 + len(rest)]).split()
+    assert words[words.index("word00"):] == detail.split()
+    assert "21.0 s  person 2 found by d1" in body[first + 1 + len(rest)]
+
+
+def test_the_map_legend_explains_the_cell_colours_and_the_drone_markers(cfg) -> None:
+    state = flying_state(cfg)
+    state.on_message(KEY, mission_status(10.0, 30, unreachable=5), 0.0)
+    text = text_of(render(state, 0.5, 160, 60), width=160)
+    for entry in ("█ trunk", "░ unknown", "cell scanned", "cell unreachable", "1 scout d1",
+                  "2 scout d2", "3 scout d3", "R rescue r1", "· trail", "• rescue trail",
+                  "P person found", "+ served", "X unreachable person"):
+        assert entry in text, entry
+    items = {label: (glyph, style) for glyph, style, label in legend_items(state.rows(0.5))}
+    assert items["cell scanned"][1] == COVERAGE_BG[1]  # the backgrounds the map draws
+    assert items["cell unreachable"][1] == COVERAGE_BG[2]
+    _, _, legend = map_layout(state, state.rows(0.5), 60, 40)
+    assert 1 <= len(legend) <= 4 and all(line.cell_len <= 60 for line in legend)
