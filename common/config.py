@@ -25,7 +25,13 @@ D = typing.TypeVar("D", bound="DataclassInstance")  # a configuration dataclass
 
 
 class ConfigError(ValueError):
-    """An invalid configuration value; the message names the field and what is allowed."""
+    """An invalid configuration value; the message names the field first (``forest.trees:
+    ...``, or the option: ``--goto: ...``) and then what is allowed."""
+
+    @property
+    def field(self) -> str:
+        """The field or option the message names (its text before the first ``: ``)."""
+        return str(self).partition(": ")[0]
 
 
 def _num(default: float, lo: float, hi: float) -> Any:
@@ -273,6 +279,16 @@ class MissionConfig:
         return self.drone_ids + self.rescuer_ids
 
 
+def number(value: float, kind: type = float) -> str:
+    """``value`` as a message shows it: an integer field's in digits (``4294967295``, never
+    ``4.29497e+09`` or ``1.0``), a number's in the shortest exact form without a trailing
+    ``.0`` (``90``, ``0.001``, ``1000000``, ``1e-09``)."""
+    if kind is int and float(value).is_integer():
+        return str(int(value))
+    text = repr(float(value))
+    return text.removesuffix(".0")
+
+
 def _coerce(value: Any, hint: Any, name: str, meta: typing.Mapping[str, Any]) -> Any:
     if hint is bool:
         if not isinstance(value, bool):
@@ -288,7 +304,8 @@ def _coerce(value: Any, hint: Any, name: str, meta: typing.Mapping[str, Any]) ->
         value = hint(value)
         lo, hi = meta.get("range", (-math.inf, math.inf))
         if not lo <= value <= hi:
-            raise ConfigError(f"{name}: {value} is outside the allowed range [{lo:g}, {hi:g}]")
+            raise ConfigError(f"{name}: {number(value, hint)} is outside the allowed range "
+                              f"{number(lo, hint)}..{number(hi, hint)}")
         return value
     if hint is str:
         if not isinstance(value, str):
@@ -343,20 +360,57 @@ def _merge(base: dict[str, Any], top: dict[str, Any]) -> dict[str, Any]:
     return merged
 
 
+def is_field(dotted: str) -> bool:
+    """Whether ``dotted`` (``forest.trees``) names a field of ``MissionConfig``."""
+    cls: Any = MissionConfig
+    hints: dict[str, Any] = {}
+    for part in dotted.split("."):
+        if not (isinstance(cls, type) and is_dataclass(cls)):
+            return False
+        hints = typing.get_type_hints(cls)
+        if part not in hints:
+            return False
+        cls = hints[part]
+    return True
+
+
+def in_file(exc: ConfigError, path: Path | None,
+            overrides: typing.Mapping[str, Any] | None = None, *,
+            fields_only: bool = True) -> ConfigError:
+    """``exc`` naming the configuration file first (``scenario.toml: forest.trees: ...``) when
+    no dotted override set the field it names, and that field is one of the configuration's
+    (any name with ``fields_only`` false, as for what loading the file found): then the bad
+    value, or one it was checked against, came from ``path``. Otherwise ``exc`` itself."""
+    name = exc.field
+    if path is None or (fields_only and not is_field(name)) or any(
+            name == key or name.startswith(f"{key}.") for key in overrides or {}):
+        return exc
+    return ConfigError(f"{path}: {exc}")
+
+
 def load_config(path: Path | None = None,
                 overrides: typing.Mapping[str, Any] | None = None) -> MissionConfig:
     """Read ``path`` (TOML, or JSON when it ends in ``.json``, as a run directory's
-    ``mission.json``; optional), apply dotted ``overrides`` and validate."""
+    ``mission.json``; optional), apply dotted ``overrides`` and validate. A bad value raises
+    ``ConfigError`` naming the field, and the file first when the value came from it
+    (``in_file``); a file that cannot be read or parsed is named with what is wrong."""
     table: dict[str, Any] = {}
     if path is not None:
         try:
             text = Path(path).read_text()
             table = json.loads(text) if Path(path).suffix == ".json" else tomllib.loads(text)
         except OSError as exc:
-            raise ConfigError(f"config file {path}: {exc.strerror}") from None
-        except (tomllib.TOMLDecodeError, json.JSONDecodeError) as exc:
-            raise ConfigError(f"config file {path}: {exc}") from None
+            raise ConfigError(f"{path}: cannot read it: {exc.strerror}") from None
+        except UnicodeDecodeError:
+            raise ConfigError(f"{path}: not a text file") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(f"{path}: not valid TOML: {exc}") from None
+        except json.JSONDecodeError as exc:
+            raise ConfigError(f"{path}: not valid JSON: {exc}") from None
         if not isinstance(table, dict):
-            raise ConfigError(f"config file {path}: not a table of fields")
+            raise ConfigError(f"{path}: not a table of fields")
     table = _merge(table, _nest(overrides or {}))
-    return build(MissionConfig, table)
+    try:
+        return build(MissionConfig, table)
+    except ConfigError as exc:
+        raise in_file(exc, path, overrides, fields_only=False) from None

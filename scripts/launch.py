@@ -25,37 +25,72 @@ from datetime import datetime
 from pathlib import Path
 
 from common.bus_layout import Layout, free_port
-from common.cli import add_mission_arguments, check_target, mission_config_from_args, vec3
-from common.config import ConfigError, MissionConfig
+from common.cli import Parser, add_mission_arguments, check_target, mission_config_from_args, vec3
+from common.config import ConfigError, CoverageConfig, FlightConfig, MissionConfig, number
 from common.files import write_json
-from common.process import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE
+from common.process import (
+    EXIT_FAILED,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_TIMEOUT,
+    EXIT_USAGE,
+)
 from common.supervisor import GRACE_S, Supervisor, tail
-from coordinator.recorder import READY as RECORDER_READY
-from scripts.analysis.report import write_aborted_report, write_figures_and_summary, write_report
 from scripts.mission import TARGET_SPACING_M, plan_children, watch, watch_mission
+from world.forest import mission_forest
 
 ROOT = Path(__file__).resolve().parent.parent
+NAME = "run_swarm"  # every refusal is one line "run_swarm: error: ..." and exit status 2
+EXIT_STATUS = f"""\
+exit status:
+  {EXIT_OK:<4} the mission is complete (--goto: every drone arrived and landed)
+  {EXIT_FAILED:<4} a process failed (named, with the tail of its log) or the scan ended
+       incomplete; report.json says why
+  {EXIT_USAGE:<4} a bad option or configuration value: "{NAME}: error: ..." names it
+  {EXIT_TIMEOUT:<4} --goto: a drone's flight passed its sim-time limit (--time-limit)
+  {EXIT_INTERRUPTED:<4} interrupted (SIGINT or SIGTERM); every process started is stopped
+
+examples:
+  scripts/run_swarm.sh --drones 2 --set forest.width_m=20 --set forest.height_m=20
+  scripts/run_swarm.sh --goto 5,5,2 --drones 1 --time-limit 30
+  scripts/run_swarm.sh --scenario scenario.toml --no-dashboard
+"""
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(
-        prog="scripts/run_swarm.sh",
-        description="Run a mission: the world, the coordinator and every drone agent as "
-                    "separate processes. By default the scouts scan the whole area together.")
+    parser = Parser(
+        name=NAME, prog="scripts/run_swarm.sh", epilog=EXIT_STATUS,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Run a mission: the world, the coordinator and every drone agent as\n"
+                    "separate processes. By default the scouts scan the whole area together\n"
+                    "and the rescue drone serves the persons they find.")
     add_mission_arguments(parser)
     parser.add_argument("--goto", type=vec3, default=None, metavar="X,Y,Z",
                         help="instead of the scan, each drone takes off, flies there (drone i "
-                             f"shifted by {TARGET_SPACING_M} m x i along x), holds and lands")
+                             f"shifted by {number(TARGET_SPACING_M)} m x i along x), holds and "
+                             "lands (default: the scan)")
     parser.add_argument("--time-limit", type=float, default=None, metavar="SECONDS",
-                        help="sim seconds the flight may take before it counts as failed")
+                        help="--goto only: sim seconds a drone's flight may take before it "
+                             f"counts as failed, exit {EXIT_TIMEOUT} (default "
+                             f"{number(FlightConfig.time_limit_s)}; the scan's limit is "
+                             "coverage.time_limit_s, default "
+                             f"{number(CoverageConfig.time_limit_s)})")
     parser.add_argument("--layout", choices=[v.value for v in Layout], default=Layout.PEER.value,
                         help="Zenoh layout on loopback (default: peer; see README)")
-    parser.add_argument("--gui", action="store_true", help="open PyBullet's 3D window")
-    parser.add_argument("--run-dir", type=Path, default=None,
+    parser.add_argument("--gui", action="store_true",
+                        help="open PyBullet's 3D window (needs a display; default: none)")
+    parser.add_argument("--run-dir", type=Path, default=None, metavar="DIR",
                         help="where logs and results go (default: runs/<time>-<mission>)")
     parser.add_argument("--no-dashboard", action="store_true",
-                        help="no live terminal view; plain progress lines only")
+                        help="no live terminal view; plain progress lines only (default: the "
+                             "dashboard)")
     return parser.parse_args(argv)
+
+
+def refuse(message: str) -> int:
+    """Say why the options cannot run, the one way every refusal is said; ``EXIT_USAGE``."""
+    print(f"{NAME}: error: {message}", file=sys.stderr)
+    return EXIT_USAGE
 
 
 def mission_argv(args: argparse.Namespace) -> list[str]:
@@ -76,35 +111,40 @@ def mission_argv(args: argparse.Namespace) -> list[str]:
 def configure(args: argparse.Namespace) -> tuple[MissionConfig, Path] | int:
     """The mission's configuration and its run directory, made and holding ``mission.json``;
     ``EXIT_USAGE``, said on standard error, for a bad option or value."""
+    if args.time_limit is not None and args.goto is None:
+        return refuse("--time-limit: only with --goto (the scan's limit is "
+                      "coverage.time_limit_s: --set coverage.time_limit_s=SECONDS)")
     if args.time_limit is not None:  # a field override like any other, for every child too
         args.set.append(("flight.time_limit_s", args.time_limit))
     if args.goto is not None:  # a goto flight has no rescue drone
         args.set.append(("rescuers", 0))
-    try:
-        cfg = mission_config_from_args(args)
+
+    def check(cfg: MissionConfig) -> None:
         if args.goto is not None:
             check_target(cfg, args.goto, cfg.drones, TARGET_SPACING_M)
+        mission_forest(cfg)  # a forest too dense to grow is refused here, not by the world
+
+    try:
+        cfg = mission_config_from_args(args, check)
     except ConfigError as exc:
-        print(f"run_swarm: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
+        return refuse(str(exc))
     if args.gui and sys.platform.startswith("linux") and not (os.environ.get("DISPLAY")
                                                               or os.environ.get("WAYLAND_DISPLAY")):
-        print("run_swarm: error: --gui: no display here (DISPLAY is not set)", file=sys.stderr)
-        return EXIT_USAGE
+        return refuse("--gui: no display here (DISPLAY is not set)")
     stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
     run_dir: Path = args.run_dir or ROOT / "runs" / f"{stamp}-{cfg.name}"
     try:
         run_dir.mkdir(parents=True, exist_ok=True)
         write_json(run_dir / "mission.json", asdict(cfg))  # the whole configuration, as run
     except OSError as exc:
-        print(f"run_swarm: error: --run-dir {run_dir}: {exc.strerror or exc}", file=sys.stderr)
-        return EXIT_USAGE
+        return refuse(f"--run-dir {run_dir}: {exc.strerror or exc}")
     return cfg, run_dir
 
 
 def run(args: argparse.Namespace, cfg: MissionConfig, sup: Supervisor) -> int:
     """Start the mission's children, watch them and stop them all (SIGINT and SIGTERM stop
     them too); the launcher's exit status so far."""
+    from coordinator.recorder import READY as RECORDER_READY  # zenoh: a second to import
     interrupted: list[int] = []
 
     def on_signal(signum: int, _frame: object) -> None:
@@ -148,6 +188,12 @@ def main(argv: list[str] | None = None) -> int:
     if isinstance(configured, int):
         return configured
     cfg, run_dir = configured
+    # only now: matplotlib and the analysis take seconds to import, a refusal none
+    from scripts.analysis.report import (
+        write_aborted_report,
+        write_figures_and_summary,
+        write_report,
+    )
     what = f"goto {args.goto}" if args.goto else f"scan with the {cfg.coverage.allocator} allocator"
     print(f"launcher: mission {cfg.name!r}, {cfg.drones} drone(s), {what}, "
           f"run directory {run_dir}", flush=True)
