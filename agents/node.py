@@ -154,7 +154,7 @@ class AgentNode:
         self.coordinator_present: bool | None = None  # None: not seen yet
         self.world_gone_at: float | None = None  # wall time the world's token vanished
         for role in (WORLD, COORDINATOR) if target is None else (WORLD,):
-            bus.watch_alive(keys.all_alive(role), self._presence_sink(role))
+            bus.watch_presence(role, (role,), self._presence_sink(role))  # its id: the role
         self._token = bus.declare_token(AGENT_ROLE, drone_id)  # last: we are ready to answer
 
     def _enqueue(self, _key: str, msg: object) -> None:

@@ -2,7 +2,9 @@
 
 Callbacks only decode, validate and hand the message to a sink (normally a queue's ``put``);
 the node's own loop does the work. A message that fails validation is logged (rate-limited),
-counted per subscription in ``Bus.dropped`` and dropped.
+counted per subscription in ``Bus.dropped`` and dropped. Presence is exact: ``watch_presence``
+hands on only the tokens of the identities it is given; any other token under the role's
+prefix is logged, counted in ``Bus.dropped`` (``Bus.invalid_presence`` sums them) and ignored.
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ import json
 import logging
 import threading
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from dataclasses import dataclass
 from enum import StrEnum
 from pathlib import Path
@@ -108,6 +110,8 @@ class Bus:
         self.dropped: Counter[str] = Counter()
         self.sent: Counter[str] = Counter()  # messages published, per key
         self._lock = threading.Lock()
+        self._presence_counters: set[str] = set()  # the keys of ``dropped`` that count tokens
+        self._rogue_tokens: set[str] = set()  # tokens of no identity, counted, still up
         self.session = zenoh.open(zenoh_config(cfg))
 
     def __enter__(self) -> Bus:
@@ -195,12 +199,52 @@ class Bus:
 
     def watch_alive(self, key_expr: str, sink: Callable[[str, bool], None]) -> None:
         """Call ``sink(node_id, present)`` as liveliness tokens on ``key_expr`` come and go,
-        starting with the ones already present."""
+        starting with the ones already present: every token, unchecked (for tools that only
+        wait for something to show up; nodes use ``watch_presence``)."""
 
         def on_sample(sample: zenoh.Sample) -> None:
             sink(Keys.last_chunk(str(sample.key_expr)), sample.kind == zenoh.SampleKind.PUT)
 
         self.session.liveliness().declare_subscriber(key_expr, on_sample, history=True)
+
+    def watch_presence(self, role: str, ids: Collection[str],
+                       sink: Callable[[str, bool], None]) -> None:
+        """Call ``sink(node_id, present)`` as the liveliness token of each identity of ``role``
+        in ``ids`` (exactly ``alive/<role>/<id>``) comes and goes, starting with those present.
+        Any other token under ``alive/<role>/`` (an id not in ``ids``, a wildcard) is ignored:
+        logged, counted once in ``dropped`` (under ``keys.all_alive(role)``) when it appears,
+        and its withdrawal is ignored too (counted only if its appearance was not seen)."""
+        counter = self.keys.all_alive(role)
+        exact = {self.keys.alive(role, node_id): node_id for node_id in ids}
+        with self._lock:
+            self._presence_counters.add(counter)
+        put = zenoh.SampleKind.PUT
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            key, up = str(sample.key_expr), sample.kind == put
+            node_id = exact.get(key)
+            if node_id is not None:
+                sink(node_id, up)
+                return
+            with self._lock:
+                seen = key in self._rogue_tokens
+                if up:
+                    self._rogue_tokens.add(key)
+                else:
+                    self._rogue_tokens.discard(key)
+            if not seen:
+                self.reject(counter, key, f"a liveliness token of no {role} of this mission "
+                            f"{'declared' if up else 'withdrawn'}: ignored")
+            elif not up:
+                log.info("%s: the ignored liveliness token %s was withdrawn", self.name, key)
+
+        self.session.liveliness().declare_subscriber(counter, on_sample, history=True)
+
+    @property
+    def invalid_presence(self) -> int:
+        """Liveliness tokens of no identity watched for, so far (``watch_presence``)."""
+        with self._lock:
+            return sum(self.dropped[c] for c in self._presence_counters)
 
 
 def serve_router(cfg: BusConfig, stop: threading.Event) -> None:

@@ -67,7 +67,7 @@ def wait_for(bus: Bus, role: str, stop: threading.Event, timeout: float = WAIT_S
              clock: Clock = WALL_CLOCK) -> bool:
     """Whether a process of ``role`` came onto the bus within ``timeout`` wall s."""
     present = threading.Event()
-    bus.watch_alive(bus.keys.all_alive(role), lambda _id, up: present.set() if up else None)
+    bus.watch_presence(role, (role,), lambda _id, up: present.set() if up else None)
     deadline = clock() + timeout
     while not present.is_set() and not stop.is_set() and clock() < deadline:
         present.wait(0.05)

@@ -110,7 +110,7 @@ class WorldNode:
         self._events = bus.publisher(keys.world_event)
         bus.subscribe(keys.all_drones("cmd"), RotorCommand,
                       lambda _key, msg: self._inbox.put(("cmd", msg)))
-        bus.watch_alive(keys.all_alive(AGENT_ROLE),
+        bus.watch_presence(AGENT_ROLE, self.ids,
                         lambda node, present: self._inbox.put(("alive", node, present)))
         bus.subscribe(keys.mission_status, MissionStatus,
                       lambda _key, msg: self._inbox.put(("mission", msg)))

@@ -45,7 +45,7 @@ SNAPSHOT_TIMEOUT_S = 1.0  # wall s to wait for the coordinator's map snapshot at
 Inbox = queue.SimpleQueue[tuple]
 
 
-def listen(bus: Bus, inbox: Inbox, clock: Clock = WALL_CLOCK) -> None:
+def listen(bus: Bus, inbox: Inbox, clock: Clock = WALL_CLOCK, drones: tuple[str, ...] = ()) -> None:
     """Subscribe to everything the dashboard shows; the callbacks only stamp (with ``clock``)
     and enqueue."""
     keys = bus.keys
@@ -65,7 +65,7 @@ def listen(bus: Bus, inbox: Inbox, clock: Clock = WALL_CLOCK) -> None:
         bus.subscribe(key_expr, cls, sink)
     # watch_alive hands over only the node id: one watch per role keeps the role
     for role in (AGENT_ROLE, *PROCESS_ROLES):
-        bus.watch_alive(keys.all_alive(role), presence(role))
+        bus.watch_presence(role, drones if role == AGENT_ROLE else (role,), presence(role))
 
 
 def ingest(state: DashboardState, items: list[tuple]) -> None:
@@ -131,7 +131,7 @@ def run(cfg: MissionConfig, bus_cfg: BusConfig, stop: threading.Event, rate_hz: 
     inbox: Inbox = queue.SimpleQueue()
     period = 1.0 / rate_hz
     with Bus(bus_cfg, Keys(cfg.name), "dashboard") as bus:
-        listen(bus, inbox, clock)
+        listen(bus, inbox, clock, cfg.all_drone_ids)
         snapshot = bus.query(bus.keys.map_snapshot, MapSnapshot, timeout=SNAPSHOT_TIMEOUT_S)
         if snapshot is not None:
             state.on_message(bus.keys.map_snapshot, snapshot, clock())
