@@ -7,8 +7,15 @@ Every drone gets its whole tour ahead of time (so it flies through its cells wit
 at an altitude of its own (``MissionConfig.altitude``). A task's ``assignment`` number grows
 with every new task of a drone; a status about an older assignment moves nothing.
 
+A drone counted lost leaves its cells to the other scouts (a rescue drone its person to the
+next rescue drone, or, with none left, to the scout nearest the person, which stands in until
+nobody waits for it and then scans again); one that answers again rejoins at once: a scout is
+given cells in a re-split on its return, a rescue drone its next person. Every loss and change
+of role is kept in ``Dispatcher.degradation`` (``coordinator.degradation``).
+
 ``Dispatcher.version`` grows with every change of what it holds (tasks, tracks, persons, phase,
-coverage), so that the coordinator's journal logs the mission only when it changed.
+coverage, the degradation record), so that the coordinator's journal logs the mission only when
+it changed.
 """
 
 from __future__ import annotations
@@ -32,6 +39,15 @@ from common.messages import (
 from coordinator.allocation import allocate
 from coordinator.balanced import balanced_tours
 from coordinator.coverage import Coverage
+from coordinator.degradation import (
+    BY_TOKEN,
+    RESCUE,
+    SCOUT,
+    TOKEN_WITHDRAWN,
+    Degradation,
+    Loss,
+    RoleChange,
+)
 from coordinator.rescue import Person, PersonStatus, merge_report, next_person
 from coordinator.tracks import Track
 
@@ -52,6 +68,7 @@ class Dispatcher:
         self.persons: list[Person] = []
         self.scouts = list(cfg.drone_ids)  # as at the start (a scout may become a rescuer)
         self.taken_over: dict[str, str] = {}  # lost rescue drone -> the scout that took over
+        self.degradation = Degradation()  # losses, changes of role, invalid tokens
         self.rescue_order: list[int] = []  # person ids in the order they were dispatched
         self.events: list[MissionEvent] = []
         self.phase = MissionPhase.WAITING
@@ -114,6 +131,7 @@ class Dispatcher:
             self._event(t, MissionEventKind.PERSON_FOUND, report.sender, person,
                         f"person {person.id} at ({x:.2f}, {y:.2f})")
             self._serve(t)
+            self._after_progress(t)  # a scout standing in may have left a tour finished
 
     def start(self, t: float, drones: list[str]) -> None:
         """Split every pending cell among ``drones`` (the scouts present) and send the tours."""
@@ -185,8 +203,11 @@ class Dispatcher:
     def _serve(self, t: float) -> None:
         """Send every free rescue drone (at the base, over its last person, or on its way home)
         to the nearest waiting person; one done with its person and with nobody waiting goes
-        home."""
-        for track in self.rescuers.values():
+        home, a scout standing in for a lost one scans again. With persons waiting and every
+        rescue drone lost, the scout nearest to one stands in."""
+        if self._needs_stand_in():
+            self._take_over(t)
+        for track in list(self.rescuers.values()):
             if track.lost or (track.kind is TaskKind.RESCUE and not track.finished):
                 continue  # gone, or on its way to a person
             person = next_person(self.persons, track.at or track.home)
@@ -200,6 +221,8 @@ class Dispatcher:
                 self._event(t, MissionEventKind.RESCUE_DISPATCHED, track.drone_id, person,
                             f"{track.drone_id} to person {person.id}; order so far "
                             f"{self.rescue_order} (nearest waiting first)")
+            elif track.drone_id not in self.cfg.rescuer_ids:
+                self._back_to_scouting(track, t)
             elif track.kind is TaskKind.RESCUE:
                 track.at = track.home
                 self._send(track, TaskKind.RETURN, t, waypoints=np.array([track.home]))
@@ -211,12 +234,12 @@ class Dispatcher:
         """The record of any drone, scout or rescue drone."""
         return self.tracks.get(drone) or self.rescuers.get(drone)
 
-    def drone_lost(self, drone: str, t: float) -> None:
-        """A drone's agent is gone. A scout's cells left are split anew among the others; a
-        rescue drone's person waits again and, with no rescue drone left, the scout nearest to
-        it becomes one (its own cells split among the other scouts)."""
+    def drone_lost(self, drone: str, t: float, reason: str = TOKEN_WITHDRAWN) -> None:
+        """A drone's agent is gone (``reason``, in words). A scout's cells left are split anew
+        among the others; a rescue drone's person waits again and, with no rescue drone left,
+        the scout nearest to it stands in (its own cells split among the other scouts)."""
         if drone in self.rescuers:
-            self._rescuer_lost(drone, t)
+            self._rescuer_lost(drone, t, reason)
             return
         track = self.tracks.get(drone)
         if track is None or track.lost or self.phase.final:
@@ -224,31 +247,54 @@ class Dispatcher:
         left = track.remaining
         self._changes += 1
         track.lost, track.kind, track.tour, track.progress = True, None, [], 0
-        self._event(t, MissionEventKind.DRONE_LOST, drone,
-                    detail=f"{drone} lost with {len(left)} cells left; re-splitting")
+        loss = Loss(drone, SCOUT, float(t), reason, len(left))
+        self.degradation.losses.append(loss)
         if self.phase is MissionPhase.SCANNING:
-            self._resplit(t, left)
+            loss.resplit = self._resplit(t, left)
+        split = ", ".join(f"{d} {n}" for d, n in loss.resplit.items()) or "none"
+        self._event(t, MissionEventKind.DRONE_LOST, drone,
+                    detail=f"scout {drone} lost ({reason}) with {len(left)} cells left; "
+                    f"re-split: {split}"[:1000])
         self._after_progress(t)
 
     def drone_back(self, drone: str, t: float) -> None:
-        """A drone counted lost answers again: it joins anew, with a new assignment (statuses
-        about its old one change nothing)."""
+        """A drone counted lost answers again: it rejoins at once, with a new assignment
+        (statuses about its old one change nothing): a scout in a re-split of the cells left
+        (home if none come its way), a rescue drone to the next person waiting (a scout that
+        stood in for one scans again when nobody needs it)."""
         track = self.track(drone)
         if track is None or not track.lost or self.phase.final:
             return
         track.lost = False
         self._changes += 1
+        loss = self.degradation.open_loss(drone)
+        if loss is not None:
+            loss.rejoined_at_s = float(t)
         log.info("%s is back: given work anew", drone)
         if drone in self.rescuers:
-            self._serve(t)
+            self._serve(t)  # a stand-in nobody needs goes back to scanning in there
         elif self.phase is MissionPhase.SCANNING:
             self._resplit(t, [])
-        if track.kind is None:  # nothing for it: home
+        if track.kind is None and not track.lost:  # nothing for it: home
             track.at = track.home
             self._send(track, TaskKind.RETURN, t, waypoints=np.array([track.home]))
         self._after_progress(t)
 
-    def _rescuer_lost(self, drone: str, t: float) -> None:
+    def token_back(self, drone: str, t: float) -> None:
+        """The liveliness token of ``drone`` is up: if it was counted lost for its token's
+        absence, it is back (one lost for its silence comes back when the world hears it)."""
+        loss = self.degradation.open_loss(drone)
+        track = self.track(drone)
+        if loss is not None and loss.reason in BY_TOKEN and track is not None and track.lost:
+            self.drone_back(drone, t)
+
+    def note_invalid_presence(self, total: int) -> None:
+        """``total`` liveliness tokens of no identity of the mission were ignored so far."""
+        if total != self.degradation.invalid_presence:
+            self.degradation.invalid_presence = total
+            self._changes += 1
+
+    def _rescuer_lost(self, drone: str, t: float, reason: str) -> None:
         track = self.rescuers[drone]
         if track.lost or self.phase.final:
             return
@@ -257,26 +303,66 @@ class Dispatcher:
         track.lost, track.kind = True, None
         if person is not None and person.status is PersonStatus.DISPATCHED:
             person.status, person.rescuer, person.dispatched_at = PersonStatus.FOUND, "", None
+        loss = Loss(drone, RESCUE, float(t), reason, 0)
+        self.degradation.losses.append(loss)
+        taker = ""
+        if self._needs_stand_in():
+            taker, loss.resplit = self._take_over(t)
         self._event(t, MissionEventKind.DRONE_LOST, drone, person,
-                    f"rescue drone {drone} lost" + (f" on its way to person {person.id}"
-                                                    if person else ""))
-        scouts = [tr for tr in self.tracks.values() if not tr.lost]
-        if not any(not r.lost for r in self.rescuers.values()) and scouts and (
-                self._waiting() or self.phase is MissionPhase.SCANNING):
-            target = person.position[:2] if person else np.asarray(track.home)
-            pick = min(scouts, key=lambda tr: float(np.hypot(*(np.asarray(self._position(tr))
-                                                                 - target))))
-            left = pick.remaining
-            pick.at = self._position(pick)
-            pick.kind, pick.tour, pick.progress = None, [], 0
-            del self.tracks[pick.drone_id]
-            self.rescuers[pick.drone_id] = pick
-            self.taken_over[drone] = pick.drone_id
-            log.info("scout %s takes the rescue over from %s", pick.drone_id, drone)
-            if self.phase is MissionPhase.SCANNING:
-                self._resplit(t, left)
+                    f"rescue drone {drone} lost ({reason})"
+                    + (f" on its way to person {person.id}" if person else "")
+                    + (f"; scout {taker} stands in" if taker else ""))
         self._serve(t)
         self._after_progress(t)
+
+    def _needs_stand_in(self) -> bool:
+        """Persons wait, every rescue drone is lost and a scout is not."""
+        return (bool(self.rescuers) and all(r.lost for r in self.rescuers.values())
+                and self._waiting() and any(not tr.lost for tr in self.tracks.values()))
+
+    def _take_over(self, t: float) -> tuple[str, dict[str, int]]:
+        """The scout nearest to a waiting person becomes a rescue drone in place of the one
+        lost last; its cells left are split among the other scouts. Returns the scout and
+        the re-split (cells per scout; empty if none was made)."""
+        def gap(tr: Track) -> float:
+            here = self._position(tr)
+            person = next_person(self.persons, here)
+            return (float(np.hypot(*(person.position[:2] - np.asarray(here))))
+                    if person is not None else float("inf"))
+
+        pick = min((tr for tr in self.tracks.values() if not tr.lost), key=gap)
+        lost = self.degradation.last_lost(RESCUE) or next(
+            r for r, tr in self.rescuers.items() if tr.lost)
+        left = pick.remaining
+        pick.at = self._position(pick)
+        pick.kind, pick.tour, pick.progress = None, [], 0
+        del self.tracks[pick.drone_id]
+        self.rescuers[pick.drone_id] = pick
+        self.taken_over[lost] = pick.drone_id
+        self.degradation.role_changes.append(
+            RoleChange(pick.drone_id, SCOUT, RESCUE, float(t), lost))
+        self._changes += 1
+        log.info("scout %s takes the rescue over from %s", pick.drone_id, lost)
+        split = self._resplit(t, left) if self.phase is MissionPhase.SCANNING else {}
+        return pick.drone_id, split
+
+    def _back_to_scouting(self, track: Track, t: float) -> None:
+        """A scout that stood in for a lost rescue drone, with nobody waiting for it, scans
+        again: in a re-split of the cells left (home if none come its way)."""
+        drone = track.drone_id
+        del self.rescuers[drone]
+        self.tracks[drone] = track
+        track.kind, track.tour, track.progress, track.person = None, [], 0, None
+        change = self.degradation.open_change(drone)
+        if change is not None:
+            change.back_at_s = float(t)
+        self._changes += 1
+        log.info("%s is a scout again", drone)
+        if self.phase is MissionPhase.SCANNING:
+            self._resplit(t, [])
+        if track.kind is None:
+            track.at = track.home
+            self._send(track, TaskKind.RETURN, t, waypoints=np.array([track.home]))
 
     def _position(self, track: Track) -> tuple[float, float]:
         """Where a scout is, as far as the coordinator knows: its last cell passed."""
@@ -285,14 +371,19 @@ class Dispatcher:
             return float(x), float(y)
         return track.at or track.home
 
-    def _resplit(self, t: float, extra: list[int]) -> None:
-        """Split ``extra`` and every cell still on a tour among the scouts not lost."""
+    def _resplit(self, t: float, extra: list[int]) -> dict[str, int]:
+        """Split ``extra``, every cell still on a tour and every pending cell on none among the
+        scouts not lost; return the cells each holds now. With none, the mission is aborted
+        unless a scout standing in as a rescue drone will come back to them."""
         active = [tr for tr in self.tracks.values() if not tr.lost]
-        pool = list(dict.fromkeys(extra + [c for tr in active for c in tr.remaining]))
+        pool = list(dict.fromkeys(extra + [c for tr in active for c in tr.remaining]
+                                  + self._unowned()))
         pool = [c for c in pool if self.coverage.status[c] == CellStatus.PENDING]
         if not active:
-            self._finish(MissionPhase.ABORTED, f"every scout lost, {len(pool)} cells left")
-            return
+            if not any(not tr.lost and d not in self.cfg.rescuer_ids
+                       for d, tr in self.rescuers.items()):
+                self._finish(MissionPhase.ABORTED, f"every scout lost, {len(pool)} cells left")
+            return {}
         starts = {tr.drone_id: self._position(tr) for tr in active}
         tours = balanced_tours([self.coverage.cell_id(c) for c in pool], starts,
                                self.cfg.coverage.cell_m)
@@ -301,7 +392,12 @@ class Dispatcher:
             if tour and tour != tr.remaining:
                 tr.at = starts[tr.drone_id]
                 self._send(tr, TaskKind.SCAN, t, tour)
-        log.info("re-split %d cells: %s", len(pool), {d: len(v) for d, v in tours.items()})
+            elif not tour and tr.remaining:  # its cells went to others: done, home (later)
+                tr.progress, tr.finished = len(tr.tour), True
+                self._changes += 1
+        split = {d: len(v) for d, v in tours.items()}
+        log.info("re-split %d cells: %s", len(pool), split)
+        return split
 
     def drop_unreachable(self, t: float, moved: list[int] | None = None) -> None:
         """Cells found unreachable that are still on a tour: send that tour again without them;

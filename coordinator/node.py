@@ -45,6 +45,7 @@ from common.messages import (
 )
 from common.occupancy import blocked_from_map
 from coordinator.coverage import Coverage
+from coordinator.degradation import ABSENT_AFTER_RESTART, SILENT, TOKEN_WITHDRAWN
 from coordinator.dispatch import Dispatcher
 from coordinator.journal import Journal
 from coordinator.mapping import OccupancyGrid
@@ -103,7 +104,8 @@ class CoordinatorNode:
                           lambda key, m: put(("status", key, m)))
             bus.subscribe(keys.all_drones("person"), PersonReport,
                           lambda key, m: put(("person", key, m)))
-            bus.watch_alive(keys.all_alive(AGENT_ROLE), lambda node, up: put(("alive", node, up)))
+            bus.watch_presence(AGENT_ROLE, cfg.all_drone_ids,
+                               lambda node, up: put(("alive", node, up)))
         self._status_pub = bus.publisher(keys.mission_status)
         self._tasks = {d: bus.publisher(keys.drone_task(d)) for d in cfg.all_drone_ids}
         self._events = bus.publisher(keys.mission_event)
@@ -125,7 +127,9 @@ class CoordinatorNode:
         # clock time the world's token vanished; after a restart, until the world's shows up
         self.world_gone_at: float | None = now + RECOVERY_GRACE_S if recover else None
         self._recovered_at = now if recover else None
-        bus.watch_alive(keys.all_alive(WORLD), lambda _id, up: put(("world", _id, up)))
+        # invalid liveliness tokens ignored before a restart (the journal kept their count)
+        self._invalid_before = self.state.dispatcher.degradation.invalid_presence
+        bus.watch_presence(WORLD, (WORLD,), lambda _id, up: put(("world", _id, up)))
         self._token = bus.declare_token(COORDINATOR, COORDINATOR)
 
     @property
@@ -156,6 +160,8 @@ class CoordinatorNode:
         when due, answer snapshot queries, move the mission on, journal what changed."""
         for what, key, item in drain(self._inbox, timeout):
             self._handlers[what](key, item)
+        self.state.dispatcher.note_invalid_presence(self._invalid_before
+                                                    + self.bus.invalid_presence)
         due = self.state.sim_time >= self._next_update or self.world_stopped
         if due and self.publish_update() is not None:
             self._next_update = self.state.sim_time + 1.0 / self.cfg.map.update_hz
@@ -206,18 +212,23 @@ class CoordinatorNode:
             return
         if event.kind == EventKind.AGENT_SILENT:
             log.warning("agent %s stalled: %s", event.drone_id, event.detail)
-            d.drone_lost(event.drone_id, event.sim_time)
+            d.drone_lost(event.drone_id, event.sim_time, SILENT)
         elif event.kind == EventKind.AGENT_BACK:
             d.drone_back(event.drone_id, event.sim_time)
 
     def _on_alive(self, drone: str, up: bool) -> None:
+        """A drone's token came (one counted lost for its token's absence is back) or went
+        (it is lost)."""
+        d = self.state.dispatcher
         if up:
             self.present.add(drone)
+            if d.phase is not MissionPhase.WAITING:
+                d.token_back(drone, self.state.sim_time)
             return
         self.present.discard(drone)
-        if self.state.dispatcher.phase is not MissionPhase.WAITING:
+        if d.phase is not MissionPhase.WAITING:
             log.warning("agent %s is gone (liveliness token withdrawn)", drone)
-            self.state.dispatcher.drone_lost(drone, self.state.sim_time)
+            d.drone_lost(drone, self.state.sim_time, TOKEN_WITHDRAWN)
 
     def _on_world_alive(self, _node: str, up: bool) -> None:
         self.world_gone_at = None if up else self.clock()
@@ -247,7 +258,7 @@ class CoordinatorNode:
                 if drone not in self.present and d.phase is not MissionPhase.WAITING:
                     log.warning("agent %s did not come back while the coordinator was gone",
                                 drone)
-                    d.drone_lost(drone, t)
+                    d.drone_lost(drone, t, ABSENT_AFTER_RESTART)
         if d.phase is MissionPhase.WAITING:
             scouts = [x for x in self.cfg.drone_ids if x in self.present]
             late = now - self._started_at > self.cfg.sim.startup_timeout_s

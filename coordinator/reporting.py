@@ -74,13 +74,15 @@ def coordinator_results(state: CoordinatorState, merge_s: list[float],
                         mission: dict[str, Any] | None) -> dict[str, Any]:
     """The coordinator's results: reports merged, map traffic, the median CPU time of a merge
     (``merge_s`` [s] each), messages dropped and sent per key, the journal's records written and
-    replayed, and the ``mission`` record (left out without dispatch)."""
+    replayed, the ``degradation`` record (``coordinator.degradation``: drones lost, changes of
+    role, invalid liveliness tokens) and the ``mission`` record (left out without dispatch)."""
     merge_ms = sorted(1e3 * s for s in merge_s)
     out = {"sim_time_s": state.sim_time, "reports": dict(state.reports),
            "map_updates": state.map.seq, "map_update_bytes": state.map.update_bytes,
            "merge_ms_median": merge_ms[len(merge_ms) // 2] if merge_ms else math.nan,
            "bus_dropped": dict(bus_dropped), "bus_sent": dict(bus_sent),
-           "journal": {"records": journal_records, "recovered": recovered}}
+           "journal": {"records": journal_records, "recovered": recovered},
+           "degradation": state.dispatcher.degradation.record()}
     if mission is not None:
         out["mission"] = mission
     return out

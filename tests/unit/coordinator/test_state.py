@@ -122,7 +122,9 @@ def test_the_results_and_the_mission_record_keep_their_fields() -> None:
     out = coordinator_results(s, [0.002, 0.001, 0.003], {"status": 1}, {"k": 2}, 7,
                               {"snapshot": 1}, record)
     assert set(out) == {"sim_time_s", "reports", "map_updates", "map_update_bytes",
-                        "merge_ms_median", "bus_dropped", "bus_sent", "journal", "mission"}
+                        "merge_ms_median", "bus_dropped", "bus_sent", "journal", "degradation",
+                        "mission"}
+    assert out["degradation"] == {"losses": [], "role_changes": [], "invalid_presence": 0}
     assert out["merge_ms_median"] == pytest.approx(2.0)
     assert out["journal"] == {"records": 7, "recovered": {"snapshot": 1}}
     assert "mission" not in coordinator_results(s, [], {}, {}, 0, {}, None)
