@@ -223,6 +223,7 @@ def draw_replay_figures(out: Path, log: MissionLog, seen: GroundCoverage,
     figures = [
         draw_map_paths(out / "fig1_map_paths.png", log.map_states, log.cfg.map.resolution_m,
                        forest.trees, forest.persons, log.tracks(), cell_m=log.cfg.coverage.cell_m,
+                       scanned_by=log.scanned_by(), unreachable=log.unreachable(),
                        rescuers=log.cfg.rescuer_ids, title="Shared map and flown paths (replay)"),
         draw_coverage_time(out / "coverage_time.png", history["t"], history["all"], drones,
                            free_area_m2=float(seen.free.sum()) * seen.cell_area)]

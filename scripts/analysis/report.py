@@ -3,7 +3,7 @@
 The launcher writes them when a mission ends (``write_report``, then
 ``write_figures_and_summary``; ``write_aborted_report`` for one cut short). Run by itself on a
 finished run directory it writes them again from the files there, keeping the wall time of
-the ``report.json`` it replaces (an aborted report stays an aborted one):
+the ``report.json`` it replaces (the launcher's report of a mission cut short stays one):
 
     python -m scripts.analysis.report RUN_DIR
 
@@ -118,8 +118,10 @@ def write_report(run_dir: Path, wall_s: float | None, who: str = "launcher",
             f"collisions {report['collisions']}")
     if "coverage" in report:
         c = report["coverage"]
-        line += f", coverage {100 * c['area_fraction']:.1f} % of the reachable area in " \
-                f"{report['coverage_time_s']} s sim"
+        when = report.get("coverage_time_s")
+        line += f", coverage {100 * c['area_fraction']:.1f} % of the reachable area " + (
+            f"in {when} s sim" if when is not None else
+            f"({c.get('cells_scanned')} of {c.get('cells_total')} cells scanned)")
         if "real_time_factor" in report:
             line += f" ({report['real_time_factor']:.1f}x real time)"
     print(f"{line}; report in {run_dir / REPORT}")
@@ -138,7 +140,9 @@ def _previous(run_dir: Path) -> dict[str, Any]:
 def rewrite(run_dir: Path) -> int:
     """Write the report, figures and summary of a finished run again; the exit status."""
     old = _previous(run_dir)
-    if old.get("outcome") == MissionPhase.ABORTED.value:
+    if old.get("outcome") == MissionPhase.ABORTED.value and "map" not in old:
+        # the launcher's report of a mission cut short (a coordinator that ended the mission
+        # aborted itself left every file: its report is made again in full)
         write_aborted_report(run_dir, str(old.get("reason", "")),
                              float(old.get("wall_time_s", 0.0)), who="report")
         return EXIT_OK

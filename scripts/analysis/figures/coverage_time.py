@@ -19,7 +19,8 @@ def draw_coverage_time(out: Path, t: np.ndarray, seen_all_m2: np.ndarray,
                        lower_bound_s: float | None = None) -> Path:
     """The ground seen [m^2] against sim time ``t`` [s]: by all drones together and by each
     (``seen_m2``: drone id -> area per time); with ``free_area_m2`` a second axis shows the
-    fraction of the free ground; the coverage time and its lower bound [s] as vertical lines."""
+    fraction of the free ground; the coverage time and its lower bound [s] as vertical lines;
+    the legend below the axes, clear of every curve."""
     t = np.asarray(t, float)
     fig, ax = subplots((8, 5))
     if not len(t):
@@ -50,8 +51,10 @@ def draw_coverage_time(out: Path, t: np.ndarray, seen_all_m2: np.ndarray,
     ax.set_xlim(left=0)
     ax.set_ylim(bottom=0)
     ax.set_title("Ground seen by the detectors")
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(loc="lower right", fontsize=8)
+    handles = ax.get_legend_handles_labels()[0]
+    if handles:  # below the axes: inside, it would hide a curve
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=min(4, len(handles)),
+                  fontsize=8, frameon=False)
     return save(fig, out)
 
 

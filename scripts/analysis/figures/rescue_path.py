@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from matplotlib.patches import Patch
 
 from scripts.analysis.evaluation import ARRIVE_SLACK_M
 from scripts.analysis.figures.plotting import (
@@ -92,7 +93,8 @@ def draw_rescue_path(out: Path, trees: np.ndarray, inflation_m: float,
                      legs: Sequence[RescueLeg]) -> Path:
     """Each rescue's flown track (and its straight remainder to the person, dotted) against
     the exact optimal path, over the true trunks (rows x, y, r [m]) and their outlines grown by
-    ``inflation_m`` [m]; lengths in the legend. With no legs, a note: no person was served."""
+    ``inflation_m`` [m]; lengths, the trunks and their rings in the legend. With no legs, a
+    note: no person was served."""
     trees = np.asarray(trees, float).reshape(-1, 3)
     box = _view(bounds, [p for leg in legs for p in (leg.flown, np.asarray([leg.target]),
                                                       sample(leg.optimal, 0.5) if leg.optimal
@@ -117,8 +119,13 @@ def draw_rescue_path(out: Path, trees: np.ndarray, inflation_m: float,
             ax.plot([], [], " ", label="no optimal path")
         ax.plot(*leg.target, "*", ms=16, color="gold", mec="k", ls="none",
                 label=f"person {leg.person}")
-    if legs:
-        legend_outside(ax)
+    handles, _ = ax.get_legend_handles_labels()
+    handles += [Patch(fc="darkgreen", ec="none", label="trunk (true)"),
+                Patch(fc="tab:green", ec="none", alpha=0.15,
+                      label=f"its ring: grown by {inflation_m:.2f} m, the drone's\n"
+                            "clearance (no path enters it; Fig. 2\nplans wider still, "
+                            "with the planning slack)")]
+    legend_outside(ax, handles)
     frame(ax, box)
     ax.set_title(f"Rescue path against the optimum (trunks inflated by {inflation_m:.2f} m)",
                  fontsize=10)

@@ -86,7 +86,8 @@ def draw_rrt_tree(out: Path, states: np.ndarray, resolution_m: float, start: Poi
                   goal: Point, params: PlanningConfig, seed: int,
                   iterations: int = RRT_ITERATIONS) -> tuple[Path, int]:
     """The paper's Fig. 2: the map slice of ``plan_on_slice`` with its cells, the inflated
-    obstacles, every edge of the RRT* tree and the path found. Returns the PNG's path and the
+    obstacles (the legend says why wider than the rescue figure's: the planning slack), every
+    edge of the RRT* tree and the path found. Returns the PNG's path and the
     number of tree edges drawn (0 when no path was found: the planner keeps no tree then)."""
     sp = plan_on_slice(states, resolution_m, start, goal, params, seed, iterations)
     x0, y0, x1, y1 = sp.grid.bounds
@@ -98,7 +99,11 @@ def draw_rrt_tree(out: Path, states: np.ndarray, resolution_m: float, start: Poi
               interpolation="nearest")
     edges = 0
     handles = [Line2D([], [], color="tab:red", alpha=0.5, lw=6,
-                      label=f"inflated {params.inflation_m + params.slack_m:.2f} m")]
+                      label=f"inflated {params.inflation_m + params.slack_m:.2f} m: the "
+                            f"drone's {params.inflation_m:.2f} m\nclearance + "
+                            f"{params.slack_m:.2f} m planning slack (agents\nplan wider "
+                            "than they check; the rescue\nfigure's optimum keeps the "
+                            "clearance alone)")]
     if sp.plan is not None:
         segments = tree_edges(sp.plan)
         edges = len(segments)

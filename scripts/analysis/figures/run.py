@@ -11,6 +11,7 @@ import numpy as np
 
 from common.config import PlanningConfig
 from scripts.analysis.figures.plotting import Box
+from scripts.analysis.mission_log import recorded_log
 
 
 @dataclass(frozen=True)
@@ -24,6 +25,9 @@ class RunFiles:
     tracks: dict[str, np.ndarray]  # per drone id rows t, x, y, z
     history: dict[str, np.ndarray]  # coverage_history.npz ({} if the run has none)
     free_area_m2: float | None  # free ground of the whole area (coverage.npz)
+    # coverage cell (col, row) -> the drone that scanned it, from the recording (None: no
+    # recording to tell)
+    scanned_by: dict[tuple[int, int], str] | None = None
 
     @property
     def bounds(self) -> Box:
@@ -39,7 +43,8 @@ def _npz(path: Path) -> dict[str, np.ndarray]:
 
 
 def load_run(run_dir: Path) -> RunFiles:
-    """Read the map, ground truth, mission record, trajectories and coverage of ``run_dir``."""
+    """Read the map, ground truth, mission record, trajectories and coverage of ``run_dir``,
+    and who scanned each cell as its recording tells (``MissionLog.scanned_by``)."""
     run_dir = Path(run_dir)
     saved = _npz(run_dir / "map.npz")
     ny, nx = (int(v) for v in saved["shape"])
@@ -51,7 +56,8 @@ def load_run(run_dir: Path) -> RunFiles:
                     truth=json.loads((run_dir / "ground_truth.json").read_text()),
                     mission=coord.get("mission", {}),
                     tracks=_npz(run_dir / "trajectories.npz"),
-                    history=_npz(run_dir / "coverage_history.npz"), free_area_m2=free)
+                    history=_npz(run_dir / "coverage_history.npz"), free_area_m2=free,
+                    scanned_by=log.scanned_by() if (log := recorded_log(run_dir)) else None)
 
 
 def served(report: dict[str, Any], run: RunFiles) -> list[dict[str, Any]]:

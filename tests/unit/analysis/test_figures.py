@@ -77,7 +77,8 @@ def test_map_paths_figure_is_a_png(tmp_path) -> None:
               "r1": track([(1.5, 1.0), (1.5, 7.0)])}
     out = draw_map_paths(tmp_path / "fig1.png", map_states(TREES[:2]), RES, TREES,
                          np.array([[1.5, 7.0]]), tracks, cell_m=2.0,
-                         tours={"d1": [[[0, 0], [3, 0], [3, 3]]]},
+                         scanned_by={(0, 0): "d1", (1, 0): "d1", (3, 3): "d1"},
+                         unreachable=[[2, 2]],
                          reported=np.array([[1.52, 7.01]]), rescuers=("r1",))
     assert out == tmp_path / "fig1.png"
     assert_png(out)
