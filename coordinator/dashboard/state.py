@@ -331,7 +331,11 @@ class DashboardState:
                 mark.status = PersonStatus.UNREACHABLE
         elif kind == MissionEventKind.DRONE_LOST:
             lost = self.drones.get(d)
-            text = f"{lost.role_name if lost is not None else 'drone'} {d} lost: {msg.detail}"
+            role = lost.role_name if lost is not None else "drone"
+            # the coordinator's detail names the drone with its role then ("scout d2 lost
+            # (token withdrawn) with ..."): kept as it is; else the role as seen here
+            head, named, _ = msg.detail.partition(f"{d} lost")
+            text = msg.detail if named and head.strip() else f"{role} {d} lost: {msg.detail}"
             if mark is not None and mark.status is PersonStatus.DISPATCHED:
                 mark.status = PersonStatus.FOUND  # it waits for another rescue drone
         else:

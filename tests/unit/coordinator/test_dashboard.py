@@ -367,10 +367,13 @@ def test_a_loss_names_the_drones_role_at_the_time(cfg) -> None:
     state.on_message(KEY, event("rescue_dispatched", 11.5, "d1", 1, (5.0, 5.0, 0.0)), 0.1)
     state.on_message(KEY, event("drone_lost", 12.0, "d1", detail="token withdrawn"), 0.1)
     state.on_message(KEY, event("drone_lost", 13.0, "d2", detail="silent"), 0.1)
+    state.on_message(KEY, event("drone_lost", 14.0, "d3", detail="scout d3 lost (token "
+                                "withdrawn) with 5 cells left; re-split: d1 3, d2 2"), 0.1)
     texts = [e.text for e in state.events if e.kind == "drone_lost"]
     assert texts == ["rescue drone r1 lost: token withdrawn",
                      "scout standing in as rescue drone d1 lost: token withdrawn",
-                     "scout d2 lost: silent"]
+                     "scout d2 lost: silent",  # the coordinator's own words, named already:
+                     "scout d3 lost (token withdrawn) with 5 cells left; re-split: d1 3, d2 2"]
 
 
 def test_events_are_listed_in_sim_time_order_whatever_order_they_came_in(cfg) -> None:
