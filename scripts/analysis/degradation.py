@@ -100,8 +100,8 @@ def _loss(x: Mapping[str, Any]) -> str:
         text += f" ({x['reason']})"
     resplit = x.get("resplit") or {}
     if resplit:
-        text += (f"; its {x.get('cells_left', '?')} cells left re-split: "
-                 + ", ".join(f"{d} {n}" for d, n in resplit.items()))
+        text += (f"; its {x.get('cells_left', '?')} cells left re-split, the scouts then "
+                 "holding " + ", ".join(f"{d} {n}" for d, n in resplit.items()))
     elif x.get("cells_left"):
         text += f"; {x['cells_left']} cells left, not re-split"
     back = x.get("rejoined_at_s")

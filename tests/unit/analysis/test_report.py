@@ -334,8 +334,8 @@ def write_degraded_run(run_dir: Path) -> None:
 
 DEGRADED = [
     "scout d2 lost at 4.0 s (silent past the world's bound); rejoined at 6.5 s",
-    "scout d3 lost at 8.0 s (token withdrawn); its 2 cells left re-split: d1 1, d2 1; "
-    "never rejoined",
+    "scout d3 lost at 8.0 s (token withdrawn); its 2 cells left re-split, the scouts then "
+    "holding d1 1, d2 1; never rejoined",
     "rescue drone r1 lost at 8.5 s (token withdrawn); never rejoined",
     "d1 changed from scout to rescue at 9.0 s in place of r1; back to scout at 12.0 s",
     "the world's bound on d2's commands (0.5 s wall) fired at 3.5 s; its agent answered "
@@ -421,3 +421,20 @@ def test_old_run_directories_have_no_degradation_record(tmp_path: Path) -> None:
     write_run(tmp_path)  # no "degradation", no silences count, no recording, no launcher.json
     report = evaluate_run(tmp_path)
     assert report["verdict"] == "complete" and report["degradation"] == NOTHING_DEGRADED
+
+
+def test_a_run_the_coordinator_ended_aborted_is_rewritten_in_full(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    write_run(tmp_path)
+    coord = json.loads((tmp_path / "coordinator_results.json").read_text())
+    coord["mission"].update(outcome="aborted", reason="every scout lost, 1 cells left",
+                            coverage_time_s=None)
+    (tmp_path / "coordinator_results.json").write_text(json.dumps(coord))
+    first = write_report(tmp_path, 8.0)
+    assert first is not None and first["outcome"] == "aborted" and "map" in first
+    assert "coverage 72.7 % of the reachable area (3 of 4 cells scanned)" in \
+        capsys.readouterr().out  # no coverage time to give
+    assert main([str(tmp_path)]) == 0  # not cut down to the launcher's short aborted report
+    again = json.loads((tmp_path / "report.json").read_text())
+    assert again == {**first, "wall_time_s": 8.0, "real_time_factor": 2.5}
+    assert (tmp_path / "summary.md").exists()
