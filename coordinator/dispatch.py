@@ -43,6 +43,7 @@ from coordinator.degradation import (
     BY_TOKEN,
     RESCUE,
     SCOUT,
+    SILENT,
     TOKEN_WITHDRAWN,
     Degradation,
     Loss,
@@ -69,6 +70,7 @@ class Dispatcher:
         self.scouts = list(cfg.drone_ids)  # as at the start (a scout may become a rescuer)
         self.taken_over: dict[str, str] = {}  # lost rescue drone -> the scout that took over
         self.degradation = Degradation()  # losses, changes of role, invalid tokens
+        self.silent: set[str] = set()  # lost for silence, token still up: may answer again
         self.rescue_order: list[int] = []  # person ids in the order they were dispatched
         self.events: list[MissionEvent] = []
         self.phase = MissionPhase.WAITING
@@ -237,12 +239,22 @@ class Dispatcher:
     def drone_lost(self, drone: str, t: float, reason: str = TOKEN_WITHDRAWN) -> None:
         """A drone's agent is gone (``reason``, in words). A scout's cells left are split anew
         among the others; a rescue drone's person waits again and, with no rescue drone left,
-        the scout nearest to it stands in (its own cells split among the other scouts)."""
+        the scout nearest to it stands in (its own cells split among the other scouts). A
+        drone lost for its silence may answer again: with every scout lost the mission waits
+        for one (until the time limit) unless none was merely silent."""
+        track = self.track(drone)
+        if track is None or self.phase.final:
+            return
+        if track.lost:  # a stalled one whose token went too: it will not answer again
+            if reason in BY_TOKEN and drone in self.silent:
+                self.silent.discard(drone)
+                self._changes += 1
+                self._abort_if_no_scout_left()
+            return
+        if reason == SILENT:
+            self.silent.add(drone)
         if drone in self.rescuers:
             self._rescuer_lost(drone, t, reason)
-            return
-        track = self.tracks.get(drone)
-        if track is None or track.lost or self.phase.final:
             return
         left = track.remaining
         self._changes += 1
@@ -266,6 +278,7 @@ class Dispatcher:
         if track is None or not track.lost or self.phase.final:
             return
         track.lost = False
+        self.silent.discard(drone)
         self._changes += 1
         loss = self.degradation.open_loss(drone)
         if loss is not None:
@@ -380,9 +393,7 @@ class Dispatcher:
                                   + self._unowned()))
         pool = [c for c in pool if self.coverage.status[c] == CellStatus.PENDING]
         if not active:
-            if not any(not tr.lost and d not in self.cfg.rescuer_ids
-                       for d, tr in self.rescuers.items()):
-                self._finish(MissionPhase.ABORTED, f"every scout lost, {len(pool)} cells left")
+            self._abort_if_no_scout_left()
             return {}
         starts = {tr.drone_id: self._position(tr) for tr in active}
         tours = balanced_tours([self.coverage.cell_id(c) for c in pool], starts,
@@ -398,6 +409,17 @@ class Dispatcher:
         split = {d: len(v) for d, v in tours.items()}
         log.info("re-split %d cells: %s", len(pool), split)
         return split
+
+    def _abort_if_no_scout_left(self) -> None:
+        """Abort the scan when every scout is lost for good: none is up, none stands in as a
+        rescue drone (it scans again after), none lost only for its silence."""
+        scouts = [tr for d, tr in [*self.tracks.items(), *self.rescuers.items()]
+                  if d not in self.cfg.rescuer_ids]
+        if self.phase is not MissionPhase.SCANNING or any(
+                not tr.lost or tr.drone_id in self.silent for tr in scouts):
+            return
+        self._finish(MissionPhase.ABORTED, "every scout lost, "
+                     f"{self.coverage.count(CellStatus.PENDING)} cells left")
 
     def drop_unreachable(self, t: float, moved: list[int] | None = None) -> None:
         """Cells found unreachable that are still on a tour: send that tour again without them;

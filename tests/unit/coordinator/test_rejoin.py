@@ -167,11 +167,6 @@ def test_a_token_back_undoes_only_a_loss_by_token() -> None:
     d, _ = started()
     d.drone_lost("d1", 3.0, TOKEN_WITHDRAWN)
     d.drone_lost("d2", 3.0, SILENT)
-    d.drone_lost("d3", 3.0, ABSENT_AFTER_RESTART)
-    assert d.phase is MissionPhase.ABORTED  # every scout lost
-    d, _ = started()
-    d.drone_lost("d1", 3.0, TOKEN_WITHDRAWN)
-    d.drone_lost("d2", 3.0, SILENT)
     d.take_outbox()
     d.token_back("d2", 4.0)  # its token never went: it is back when the world hears it
     d.token_back("d1", 4.0)
@@ -244,7 +239,13 @@ def test_the_version_moves_exactly_when_the_degradation_record_does() -> None:
     step("a scout lost", lambda: d.drone_lost("d3" if taker != "d3" else "d2", 4.0))
     step("its token back", lambda: d.token_back("d3" if taker != "d3" else "d2", 5.0))
     step("the rescuer back", lambda: d.drone_back("r1", 6.0))
+    step("a scout stalled", lambda: d.drone_lost("d1", 7.0, SILENT))
+    step("stalled, then killed", lambda: d.drone_lost("d1", 7.5, TOKEN_WITHDRAWN))
+    step("killed again", lambda: d.drone_lost("d1", 7.6, TOKEN_WITHDRAWN))
+    step("its token back: the world has yet to hear it", lambda: d.token_back("d1", 8.0))
+    step("the world hears it", lambda: d.drone_back("d1", 8.5))
     assert not any(tr.lost for tr in [*d.tracks.values(), *d.rescuers.values()])
+    assert d.silent == set()
 
 
 def test_a_scout_whose_cells_all_went_elsewhere_in_a_resplit_goes_home() -> None:
@@ -259,3 +260,29 @@ def test_a_scout_whose_cells_all_went_elsewhere_in_a_resplit_goes_home() -> None
     other = next(s for s in ("d1", "d2") if s not in holders)
     assert out[other].kind == TaskKind.RETURN  # not left flying a tour given to another
     assert d.degradation.losses[0].resplit == {holders[0]: 1, other: 0}
+
+
+def test_with_every_scout_stalled_the_scan_waits_for_one_to_answer_again() -> None:
+    """Under load every scout may miss the world's bound at once: they may answer again."""
+    d, _ = started()
+    d.drone_lost("d1", 3.0, SILENT)
+    d.drone_lost("d2", 3.0, SILENT)
+    d.drone_lost("d3", 3.0, SILENT)
+    assert d.phase is MissionPhase.SCANNING and d.silent == {"d1", "d2", "d3"}
+    d.take_outbox()
+    d.drone_back("d2", 5.0)
+    (back,) = d.take_outbox()
+    assert back.drone_id == "d2" and sorted(back.cell_array.tolist()) == pending(d)
+    assert d.silent == {"d1", "d3"}
+
+
+def test_the_scan_is_aborted_once_every_scout_is_lost_for_good() -> None:
+    d, _ = started()
+    d.drone_lost("d1", 3.0, TOKEN_WITHDRAWN)
+    d.drone_lost("d2", 3.0, SILENT)
+    d.drone_lost("d3", 3.0, ABSENT_AFTER_RESTART)
+    assert d.phase is MissionPhase.SCANNING  # d2 stalled: it may answer again
+    d.drone_lost("d2", 4.0, TOKEN_WITHDRAWN)  # killed while stalled
+    assert d.phase is MissionPhase.ABORTED and d.detail == "every scout lost, 25 cells left"
+    assert [x.reason for x in d.degradation.losses] == [TOKEN_WITHDRAWN, SILENT,
+                                                        ABSENT_AFTER_RESTART]
