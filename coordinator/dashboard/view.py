@@ -341,9 +341,13 @@ def map_canvas(state: DashboardState, rows_: list[DroneRow], cols: int, rows: in
     return canvas
 
 
-def legend_items(rows: list[DroneRow]) -> list[tuple[str, str, str]]:
+def legend_items(rows: list[DroneRow], compact: bool = False) -> list[tuple[str, str, str]]:
     """What the map's glyphs and colours mean, as (glyph, its style, meaning): the map
-    cells, the coverage cells' backgrounds, each drone's marker, the trails and persons."""
+    cells, the coverage cells' backgrounds, each drone's marker, the trails and persons;
+    ``compact``: only the backgrounds and the markers, in short words (a small map)."""
+    if compact:
+        return [("  ", COVERAGE_BG[1], "scanned"), ("  ", COVERAGE_BG[2], "unreachable"),
+                *((r.marker, f"bold black on {drone_colour(r)}", r.drone_id) for r in rows)]
     items = [(GLYPHS[Cell.OCCUPIED], MAP_STYLES[Cell.OCCUPIED], "trunk"),
              (GLYPHS[Cell.UNKNOWN], MAP_STYLES[Cell.UNKNOWN], "unknown"),
              ("  ", COVERAGE_BG[1], "cell scanned"), ("  ", COVERAGE_BG[2], "cell unreachable")]
@@ -384,18 +388,20 @@ def map_layout(state: DashboardState, rows: list[DroneRow], max_cols: int, insid
                ) -> tuple[int, int, list[Text]]:
     """Map characters (columns, rows) and the legend lines below it, in ``max_cols`` x
     ``inside`` characters: the legend is packed to the map's width, the map shrunk to leave
-    it room (the legend left out when the map would get fewer than ``MIN_MAP_ROWS``)."""
-    items = legend_items(rows)
-    cols, map_rows = map_size(state, max_cols, inside)
-    legend: list[Text] = []
-    for _ in range(3):  # a narrower map may need one more legend line: settles in two
-        legend = legend_lines(items, cols)
-        if not legend or inside - len(legend) < MIN_MAP_ROWS:
-            return (*map_size(state, max_cols, inside), [])
-        cols, map_rows = map_size(state, max_cols, inside - len(legend))
-        if len(legend_lines(items, cols)) == len(legend):
-            break
-    return cols, map_rows, legend_lines(items, cols)
+    it room; a map too small for the whole legend gets the compact one, and one that would
+    keep fewer than ``MIN_MAP_ROWS`` rows even so none."""
+    for compact in (False, True):
+        items = legend_items(rows, compact)
+        cols, map_rows = map_size(state, max_cols, inside)
+        for _ in range(3):  # a narrower map may need one more legend line: settles in two
+            legend = legend_lines(items, cols)
+            if not legend or inside - len(legend) < MIN_MAP_ROWS:
+                break
+            cols, map_rows = map_size(state, max_cols, inside - len(legend))
+            fitted = legend_lines(items, cols)
+            if fitted and len(fitted) == len(legend):
+                return cols, map_rows, fitted
+    return (*map_size(state, max_cols, inside), [])
 
 
 def map_and_events(state: DashboardState, rows: list[DroneRow], width: int, height: int

@@ -425,3 +425,11 @@ def test_the_map_legend_explains_the_cell_colours_and_the_drone_markers(cfg) -> 
     assert items["cell unreachable"][1] == COVERAGE_BG[2]
     _, _, legend = map_layout(state, state.rows(0.5), 60, 40)
     assert 1 <= len(legend) <= 4 and all(line.cell_len <= 60 for line in legend)
+
+
+def test_a_small_map_keeps_a_compact_legend_of_the_cell_colours_and_markers(cfg) -> None:
+    state = flying_state(cfg)
+    text = text_of(render(state, 0.5, 80, 30), width=80)
+    for entry in ("scanned", "unreachable", "1 d1", "2 d2", "3 d3", "R r1"):
+        assert entry in text, entry
+    assert "rescue trail" not in text  # the whole legend does not fit
