@@ -5,6 +5,10 @@ named by ``--mission`` (the recorded one by default: mind a live mission of that
 by its sim-time stamp: ``--speed`` sim seconds per wall second, 0 for as fast as the bus takes
 them. With ``--wait-for ROLE`` it first waits until a process of that role (e.g. the recorder
 of the replay) is on the bus. Payloads go out unchanged, valid or not, as they were carried.
+
+Closing a session drops what its transmit queue still holds, so the replayer keeps its session
+open after the last message: with ``--hold`` until it is stopped (the caller stops it once the
+receiver has heard everything, as ``scripts/replay.py`` does), else for ``LINGER_S``.
 """
 
 from __future__ import annotations
@@ -13,7 +17,6 @@ import argparse
 import logging
 import sys
 import threading
-import time
 from pathlib import Path
 
 from common.bus import Bus, BusConfig, Publisher, add_bus_arguments, bus_config_from_args
@@ -25,6 +28,8 @@ from coordinator.recording import Recorded, read_recording
 log = logging.getLogger("replay")
 
 WAIT_S = 20.0
+LINGER_S = 3.0  # wall s the session stays open after the last message (0.5 s lost some)
+SENT = "replay: sent every message"  # logged once the last message is handed to the bus
 PROGRESS_EVERY = 10_000  # messages
 
 
@@ -75,7 +80,8 @@ def wait_for(bus: Bus, role: str, stop: threading.Event, timeout: float = WAIT_S
 
 
 def run(recording: Path, mission: str | None, speed: float, bus_cfg: BusConfig,
-        stop: threading.Event, wait_role: str | None = None, clock: Clock = WALL_CLOCK) -> int:
+        stop: threading.Event, wait_role: str | None = None, clock: Clock = WALL_CLOCK,
+        hold: bool = False) -> int:
     rec = read_recording(recording)
     meta = rec.metadata.get("mission", {})
     if "name" not in meta or not valid_name(meta["name"]):
@@ -91,7 +97,8 @@ def run(recording: Path, mission: str | None, speed: float, bus_cfg: BusConfig,
             log.error("no %s on the bus after %.0f s", wait_role, WAIT_S)
             return EXIT_FAILED
         sent = replay(rec.messages, bus, old, speed, stop, clock)
-        time.sleep(0.5)  # let the last messages leave before the session closes
+        log.info("%s (%d)", SENT, sent)
+        stop.wait(None if hold else LINGER_S)  # the queue drains while the session is open
     log.info("replayed %d messages", sent)
     return EXIT_OK
 
@@ -105,6 +112,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="sim seconds per wall second (0: as fast as possible)")
     parser.add_argument("--wait-for", default=None, metavar="ROLE",
                         help="first wait for a process of this role on the bus")
+    parser.add_argument("--hold", action="store_true",
+                        help="after the last message keep the session open until stopped "
+                             f"(default: for {LINGER_S:.0f} s)")
     add_bus_arguments(parser)
     args = parser.parse_args(argv)
     problems = []
@@ -121,7 +131,7 @@ def main(argv: list[str] | None = None) -> int:
     stop = threading.Event()
     stop_on_signals(stop)
     return run(args.recording, args.mission, args.speed, bus_config_from_args(args), stop,
-               args.wait_for)
+               args.wait_for, hold=args.hold)
 
 
 if __name__ == "__main__":

@@ -32,7 +32,7 @@ from common.process import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE
 from common.supervisor import GRACE_S, Child, Supervisor, tail
 from coordinator.recorder import READY, RECORDING
 from coordinator.recording import Recording, read_recording
-from coordinator.replay import moved
+from coordinator.replay import SENT, moved
 from scripts.analysis.figures import draw_coverage_time, draw_map_paths
 from scripts.analysis.mission_log import (
     MissionLog,
@@ -109,6 +109,15 @@ def check_replay(source: Recording, replayed: Recording, old: str, new: str) -> 
                        max((m.sim_time_s for m in replayed.messages), default=0.0))
 
 
+def wait_sent(sup: Supervisor, replayer: Child) -> int | None:
+    """Wait until ``replayer`` has logged that it sent every message (None), or exited first
+    (its exit status)."""
+    while not sup.wait_ready(replayer, SENT, timeout=1.0):
+        if (code := replayer.poll()) is not None:
+            return code
+    return None
+
+
 def wait_written(path: Path, quiet_s: float = QUIET_S, limit_s: float = CATCH_UP_S) -> None:
     """Wait until ``path`` (a recording, flushed record by record) has not grown for
     ``quiet_s`` wall s, at most ``limit_s``: the recorder has written what it heard."""
@@ -173,7 +182,7 @@ def main(argv: list[str] | None = None) -> int:
             "dashboard", "dashboard", [*py, "coordinator.dashboard", *mission,
                                        *bus_args(Layout.PEER, port, False)], foreground=True)]),
         Child("replay", "replay", [*py, "coordinator.replay", str(source), "--mission", name,
-                                   "--speed", str(args.speed), "--wait-for", "recorder",
+                                   "--speed", str(args.speed), "--wait-for", "recorder", "--hold",
                                    *bus_args(Layout.PEER, port, False)]),
     ]
     print(f"replay: {len(recording.messages)} messages of mission {cfg.name!r} from {source} "
@@ -193,12 +202,15 @@ def main(argv: list[str] | None = None) -> int:
                       file=sys.stderr)
                 return EXIT_FAILED
         replayer = children[-1]
-        code = replayer.proc.wait()  # type: ignore[union-attr]
+        code = wait_sent(sup, replayer)
+        if code is None:  # every message handed to the bus; its session drains while open
+            wait_written(out / RECORDING)  # until the recorder has written what it heard
+            sup.stop(replayer)
+            code = replayer.poll()
         if code != EXIT_OK:
             print(f"replay: the replayer failed (exit status {code}); see {replayer.log}\n"
                   f"{tail(replayer.log)}", file=sys.stderr)
             return EXIT_FAILED
-        wait_written(out / RECORDING)  # what the recorder still had in hand
         for role, wait_s in (("dashboard", GRACE_S), ("recorder", 0.0)):
             for child in children:
                 if child.role == role:
