@@ -42,13 +42,15 @@ class TaskAnswer(StrEnum):
 @dataclass(frozen=True)
 class PlanningRecord:
     """What a flight planned, for the mission report: the thread CPU time [ms] of every leg
-    searched for, legs planned, replans, waypoints given up, and one entry per rescue task."""
+    searched for, legs planned, replans, waypoints given up, one entry per rescue task, and
+    the planning or following steps dropped past their bounds (``agents.budget``)."""
 
     planning_ms: list[float]
     legs: int
     replans: int
     skipped: int
     rescues: list[dict] = field(default_factory=list)
+    overruns: int = 0
 
 
 class Flight(Protocol):
@@ -186,7 +188,8 @@ class GotoFlight:
         nav = self.navigator
         if nav is None:
             return PlanningRecord([], 0, 0, 0)
-        return PlanningRecord(nav.planning_ms, len(nav.plans), nav.replans, len(nav.skipped))
+        return PlanningRecord(nav.planning_ms, len(nav.plans), nav.replans, len(nav.skipped),
+                              overruns=nav.overruns)
 
     def _begin(self, leg: Leg, mode: AgentMode, t: float) -> None:
         self._leg, self._leg_t0, self.mode = leg, t, mode

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from agents.budget import Budget, unbounded
 from common.control import Setpoint
 from common.geometry import path_length
 
@@ -131,11 +132,13 @@ class Follower:
         return float(np.linalg.norm(self.path[self.target] - xy) + tail)
 
 
-def pick_target(f: Follower, xy: np.ndarray, lookahead: float) -> int:
+def pick_target(f: Follower, xy: np.ndarray, lookahead: float,
+                budget: Budget | None = None) -> int:
     """The furthest vertex from ``f.target`` on, within ``lookahead`` of ``xy`` and at most
     ``ALONG_LOOKAHEADS`` look-aheads along the path past the drone's nearest vertex, whose chord
     from ``xy`` keeps within ``CUT_M`` of the path or within the drone's own distance from it;
-    ``f.target`` if there is none."""
+    ``f.target`` if there is none. Each vertex tried counts on ``budget``."""
+    budget = budget or unbounded()
     along = f.along
     assert along is not None
     reach = along[f.near] + ALONG_LOOKAHEADS * lookahead
@@ -145,6 +148,7 @@ def pick_target(f: Follower, xy: np.ndarray, lookahead: float) -> int:
     for j in (f.target + within[::-1]).tolist():
         if j == f.target:
             break
+        budget.tick("following")
         chord = f.path[j] - xy
         n = max(2, math.ceil(float(np.linalg.norm(chord)) / CHORD_STEP_M) + 1)
         points = xy + np.linspace(0.0, 1.0, n)[:, None] * chord
@@ -155,10 +159,12 @@ def pick_target(f: Follower, xy: np.ndarray, lookahead: float) -> int:
 
 
 def follow_step(f: Follower, xy: np.ndarray, altitude: float, speed: float, accel: float,
-                lookahead: float, dt: float) -> tuple[Setpoint, Follower]:
+                lookahead: float, dt: float, budget: Budget | None = None
+                ) -> tuple[Setpoint, Follower]:
     """The setpoint for this frame and the follower's next state; ``xy`` is the drone's
-    horizontal position [m; world]."""
-    target = pick_target(f, xy, lookahead)
+    horizontal position [m; world]. The search for the target counts on ``budget``, whose CPU
+    time is checked at the end."""
+    target = pick_target(f, xy, lookahead, budget)
     window = f.path[f.near:target + 1]
     near = f.near + int(np.argmin(np.linalg.norm(window - xy, axis=1))) if len(window) else f.near
     f = Follower(f.path, target, f.velocity, f.corners, near, f.along)
@@ -182,4 +188,6 @@ def follow_step(f: Follower, xy: np.ndarray, altitude: float, speed: float, acce
         a = change / dt  # fed forward: the drone accelerates with the command, not after it
         sp = Setpoint(np.array([xy[0] + v[0] * dt, xy[1] + v[1] * dt, altitude]),
                       np.array([v[0], v[1], 0.0]), np.array([a[0], a[1], 0.0]))
+    if budget is not None:
+        budget.check("following")
     return sp, Follower(f.path, target, (float(v[0]), float(v[1])), f.corners, near, f.along)

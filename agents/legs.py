@@ -5,7 +5,9 @@ goal no leg reaches is given up with a reason. With a pass radius, the bends at 
 straight line passes near enough are then taken out (``agents.passing``).
 
 ``plan_legs`` is a generator that pauses between RRT* slices, so that a control loop can plan
-between its frames; what it planned and the CPU time it took go into a ``LegBook``.
+between its frames; what it planned and the CPU time it took go into a ``LegBook``. Its loops
+count on the job's ``agents.budget.Budget``, which the control loop begins anew at every step
+(``agents.budget.Overrun`` past a bound).
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from typing import Protocol
 
 import numpy as np
 
+from agents.budget import Budget, unbounded
 from agents.passing import straighten_through
 from agents.planning import Plan, plan_in_slices
 from agents.shortest import shortest_path
@@ -65,17 +68,20 @@ class LegBook(Protocol):
 def plan_legs(grid: BlockedGrid, check: BlockedGrid | None, start: Point, goals: Sequence[Point],
               first: int, params: PlanningConfig, rng: np.random.Generator,
               clock: Callable[[], float], pass_radius: float, any_angle: bool,
-              book: LegBook) -> Generator[None, None, Legs]:
+              book: LegBook, budget: Budget | None = None) -> Generator[None, None, Legs]:
     """Plan legs on ``grid`` from ``start`` through ``goals[first:]`` until ``PLAN_AHEAD_M`` of
     path or the last goal; a goal with no path after ``params.max_attempts`` attempts is given
     up. Any-angle legs are searched on ``check`` (the map paths are checked against) when both
     of their ends are free there: the shortest path hugs the obstacles. ``clock`` [s] bounds
-    each RRT* search's time."""
+    each RRT* search's time (in sim time: the search's result must not depend on the load);
+    ``budget`` bounds each step's iterations and CPU time, and the job's."""
+    budget = budget or unbounded()
     path, marks, cur, length = [start], [], start, 0.0
     k = first
     while k < len(goals) and length < PLAN_AHEAD_M:
+        budget.tick("legs")
         leg, why = yield from _plan_leg(grid, check, cur, goals[k], k, params, rng, clock,
-                                        pass_radius, any_angle, book)
+                                        pass_radius, any_angle, book, budget)
         if leg is None:
             marks.append(Mark(k, len(path) - 1, why))
             book.reason = why
@@ -87,20 +93,20 @@ def plan_legs(grid: BlockedGrid, check: BlockedGrid | None, start: Point, goals:
             cur = leg[-1]
         k += 1
     if pass_radius > 0:
-        path, marks = straighten(grid, path, marks, goals, pass_radius)
+        path, marks = straighten(grid, path, marks, goals, pass_radius, budget)
     return Legs(path, marks, k)
 
 
 def _plan_leg(grid: BlockedGrid, check: BlockedGrid | None, cur: Point, target: Point, k: int,
               params: PlanningConfig, rng: np.random.Generator, clock: Callable[[], float],
-              pass_radius: float, any_angle: bool, book: LegBook
+              pass_radius: float, any_angle: bool, book: LegBook, budget: Budget
               ) -> Generator[None, None, tuple[list[Point] | None, str]]:
     """One leg from ``cur`` to goal ``k`` at ``target`` (moved to free ground, or to a point
     within ``pass_radius`` that ``cur`` sees): the path, or None and why."""
     p = params
     goal = nearest_free(grid, *target, p.goal_shift_m)
     if goal is not None and not grid.segment_free(*cur, *goal):
-        goal = straight_goal(grid, cur, target, pass_radius) or goal
+        goal = straight_goal(grid, cur, target, pass_radius, budget) or goal
     if goal is None:
         return None, f"the goal is inside obstacles with no free ground within {p.goal_shift_m} m"
     if grid.segment_free(*cur, *goal):
@@ -110,7 +116,7 @@ def _plan_leg(grid: BlockedGrid, check: BlockedGrid | None, cur: Point, target: 
         t0 = time.thread_time()
         on = check if check is not None and not check.blocked(*cur) \
             and not check.blocked(*goal) else grid
-        leg = shortest_path(on, cur, goal)
+        leg = shortest_path(on, cur, goal, budget)
         book.planning_ms.append(1e3 * (time.thread_time() - t0))
         if leg is None:
             return None, "no path on the map: enclosed by obstacles"
@@ -123,8 +129,8 @@ def _plan_leg(grid: BlockedGrid, check: BlockedGrid | None, cur: Point, target: 
     for attempt in range(1, p.max_attempts + 1):
         box = (min(cur[0], goal[0]) - pad, min(cur[1], goal[1]) - pad,
                max(cur[0], goal[0]) + pad, max(cur[1], goal[1]) + pad)
-        result = yield from timed(plan_in_slices(grid.window(*box), cur, goal, rng, p, clock),
-                                  book.planning_ms)
+        result = yield from timed(plan_in_slices(grid.window(*box), cur, goal, rng, p, clock,
+                                                 budget), book.planning_ms)
         if result is not None:
             book.plans.append(result)
             log.info("leg to goal %d: %.1f m, %d iterations: %s", k, result.length,
@@ -137,7 +143,8 @@ def _plan_leg(grid: BlockedGrid, check: BlockedGrid | None, cur: Point, target: 
 
 
 def straighten(grid: BlockedGrid, path: list[Point], marks: list[Mark], goals: Sequence[Point],
-               pass_radius: float) -> tuple[list[Point], list[Mark]]:
+               pass_radius: float, budget: Budget | None = None
+               ) -> tuple[list[Point], list[Mark]]:
     """``path`` without the bends at goals that a straight line passes near enough: within
     ``STRAIGHTEN_RADIUS_FACTOR`` x ``pass_radius`` [m] of the goal itself (a goal moved off
     blocked ground, or given up, keeps its vertex); the marks moved to the vertices kept."""
@@ -146,19 +153,22 @@ def straighten(grid: BlockedGrid, path: list[Point], marks: list[Mark], goals: S
     for m in marks:
         goal, row = goals[m.goal], path[m.row]
         near[m.row] = (goal, r) if not m.reason and math.dist(goal, row) <= r else (row, 0.0)
-    straight, rows = straighten_through(grid, path, near)
+    straight, rows = straighten_through(grid, path, near, budget)
     return straight, [replace(m, row=rows[m.row]) for m in marks]
 
 
-def straight_goal(grid: BlockedGrid, cur: Point, goal: Point, pass_radius: float
-                  ) -> Point | None:
+def straight_goal(grid: BlockedGrid, cur: Point, goal: Point, pass_radius: float,
+                  budget: Budget | None = None) -> Point | None:
     """A free point within ``pass_radius`` [m] of ``goal`` that ``cur`` sees in a straight line
-    (the first such of ``STRAIGHT_TRIES`` on each of two rings around it), or None."""
+    (the first such of ``STRAIGHT_TRIES`` on each of two rings around it), or None. Each point
+    tried counts on ``budget``."""
+    budget = budget or unbounded()
     for r in (0.5 * pass_radius, pass_radius):
         if r <= 0:
             continue
         angles = np.arange(STRAIGHT_TRIES) * (2 * math.pi / STRAIGHT_TRIES)
         for a in angles:
+            budget.tick("straight goal")
             x, y = goal[0] + r * math.cos(a), goal[1] + r * math.sin(a)
             if not grid.blocked(x, y) and grid.segment_free(*cur, x, y):
                 return x, y

@@ -52,7 +52,7 @@ class TaskFlight:
     navigator: Navigator | None = None
     planning_ms: list[float] = field(default_factory=list)  # CPU time of every RRT* leg
     totals: dict[str, int] = field(default_factory=lambda: {"legs": 0, "replans": 0,
-                                                            "skipped": 0})
+                                                            "skipped": 0, "overruns": 0})
     coordinator_gone: bool = False  # paused: scans hold after the cell ahead
     _pending: Task | None = None
     _grid: BlockedGrid | None = None
@@ -107,10 +107,11 @@ class TaskFlight:
         return self.planning_totals()["replans"]
 
     def planning_totals(self) -> dict[str, int]:
-        """Legs planned, replans and waypoints given up over every task so far."""
+        """Legs planned, replans, waypoints given up and steps dropped past their bounds
+        over every task so far."""
         nav = self.navigator
-        now = {"legs": len(nav.plans), "replans": nav.replans,
-               "skipped": len(nav.skipped)} if nav else {}
+        now = {"legs": len(nav.plans), "replans": nav.replans, "skipped": len(nav.skipped),
+               "overruns": nav.overruns} if nav else {}
         return {k: v + now.get(k, 0) for k, v in self.totals.items()}
 
     def update_map(self, grid: BlockedGrid, plan_grid: BlockedGrid | None = None) -> None:
@@ -139,7 +140,7 @@ class TaskFlight:
     def record(self) -> PlanningRecord:
         totals = self.planning_totals()
         return PlanningRecord(self.planning_ms, totals["legs"], totals["replans"],
-                              totals["skipped"], self.rescues)
+                              totals["skipped"], self.rescues, totals["overruns"])
 
     def pause(self) -> None:
         """The coordinator is gone: finish the cell ahead of a scan, then hold there (a rescue,
@@ -199,6 +200,7 @@ class TaskFlight:
             self.totals["legs"] += len(nav.plans)
             self.totals["replans"] += nav.replans
             self.totals["skipped"] += len(nav.skipped)
+            self.totals["overruns"] += nav.overruns
         self.navigator = None
 
     def _start(self, task: Task, t: float, position: np.ndarray) -> None:

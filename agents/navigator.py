@@ -6,6 +6,11 @@ A leg between goals is the straight line when the inflated map shows it free, el
 slice of the map (``agents.legs``), in slices between control frames: the drone holds where it is
 until a first path is ready, and the result does not depend on the wall clock. The path is
 planned ``agents.legs.PLAN_AHEAD_M`` ahead and extended on the move.
+
+Every step of planning and of following is bounded in iterations and thread CPU time
+(``agents.budget``); one that overruns its bounds is dropped with a line in the log saying why,
+and the drone holds where it is and plans again from there (a goal whose planning overran
+``max_attempts`` times in a row is given up), so that the agent never stops answering.
 """
 
 from __future__ import annotations
@@ -19,6 +24,7 @@ from enum import StrEnum
 
 import numpy as np
 
+from agents.budget import Budget, Overrun
 from agents.follow import Follower, densify_marked, follow_step
 from agents.legs import Legs, Mark, plan_legs
 from agents.planning import Plan
@@ -59,6 +65,7 @@ class Navigator:
     rng: np.random.Generator
     pass_radius: float = 0.0  # 0: the arrival radius
     any_angle: bool = False  # legs by the near-optimal grid search (agents.shortest), not RRT*
+    cpu: Callable[[], float] = time.thread_time  # thread CPU time [s]: what the bounds count
     state: NavState = NavState.PLANNING
     reason: str = ""  # why the last goal given up was
     passed: int = 0  # goals behind the drone, reached or given up
@@ -66,12 +73,16 @@ class Navigator:
     skipped: list[tuple[int, str]] = field(default_factory=list)  # (goal index, why)
     attempts: int = 0  # failed attempts at the last leg that failed
     replans: int = 0
+    overruns: int = 0  # steps dropped past their bounds (``agents.budget``)
+    overrun: str = ""  # why the last one was
     plans: list[Plan] = field(default_factory=list)
     planning_ms: list[float] = field(default_factory=list)  # thread CPU time of each planned leg
     first_path_m: float | None = None  # length of the first path accepted
     _grid: BlockedGrid | None = None  # what paths are checked against
     _plan_grid: BlockedGrid | None = None  # what paths are planned on: a little more inflated
     _job: Generator[None, None, Legs] | None = None
+    _budget: Budget | None = None  # the job's bounds
+    _overran: tuple[int, int] = (-1, 0)  # (goal, overruns in a row while it was the next)
     _job_join: int | None = None  # the job continues the path from this vertex (else anew)
     _job_start: Point = (0.0, 0.0)
     _replan: bool = False  # replan on the move: the path is blocked far ahead
@@ -112,8 +123,18 @@ class Navigator:
                 and self._job_join < len(f.path) - 1:
             return  # already replanning on the move
         rest = f.path[max(f.target - 1, 0):]
-        blocked = [k for k, (a, b) in enumerate(zip(rest, rest[1:]))
-                   if not grid.segment_free(*a, *b)]
+        budget = Budget(self.cpu)
+        budget.begin()
+        try:
+            blocked = []
+            for k, (a, b) in enumerate(zip(rest, rest[1:])):
+                budget.tick("checking the path")
+                if not grid.segment_free(*a, *b):
+                    blocked.append(k)
+                    break
+        except Overrun as why:
+            self._overrun(str(why))
+            return
         if not blocked:
             return
         self.replans += 1
@@ -177,8 +198,14 @@ class Navigator:
                 and not self.pausing:
             self._advance_job(xy)
         if self.state is NavState.FOLLOWING and self._follower is not None:
-            sp, self._follower = follow_step(self._follower, xy, self.altitude, self.speed,
-                                             self.accel, self.params.lookahead_m, dt)
+            budget = Budget(self.cpu)
+            budget.begin()
+            try:
+                sp, self._follower = follow_step(self._follower, xy, self.altitude, self.speed,
+                                                 self.accel, self.params.lookahead_m, dt, budget)
+            except Overrun as why:
+                self._overrun(str(why))
+                return Setpoint(self._hold.copy())
             self._pass_goals(xy)
             self._hold = sp.position.copy()
             return sp
@@ -214,11 +241,42 @@ class Navigator:
                 self._start_job(xy, join if join > f.near else None)
         if self._job is None:
             return
+        budget = self._budget
+        assert budget is not None
         try:
+            budget.begin()
             next(self._job)
         except StopIteration as done:
             self._job = None
             self._accept(done.value, xy)
+        except Overrun as why:
+            self._overrun(str(why))
+        finally:
+            budget.end()
+
+    def _overrun(self, why: str) -> None:
+        """A step went past a bound it set itself: drop the job and the path, hold where the
+        drone is and plan again from there. The goal ahead is given up once its planning
+        overran ``max_attempts`` times in a row."""
+        goal = self.passed
+        count = self._overran[1] + 1 if self._overran[0] == goal else 1
+        self._overran = (goal, count)
+        self.overruns += 1
+        self.overrun = why
+        self._job, self._job_join, self._budget, self._replan = None, None, None, False
+        self._follower, self._marks, self._planned = None, [], self.passed
+        self.state = NavState.PLANNING
+        if count < self.params.max_attempts:
+            log.warning("planning or following towards goal %d overran (%s): job dropped, "
+                        "holding and planning again", goal, why)
+            return
+        reason = f"planning overran its bounds {count} times in a row ({why})"
+        log.warning("giving up goal %d: %s", goal, reason)
+        self.skipped.append((goal, reason))
+        self.passed = self._planned = goal + 1
+        self.reason, self._overran = reason, (-1, 0)
+        if self.passed == len(self.goals):
+            self.state = NavState.ARRIVED if self.reached else NavState.UNREACHABLE
 
     def join_distance(self, f: Follower) -> float:
         """How far ahead [m] along the path a new path may branch off: beyond where the
@@ -256,8 +314,9 @@ class Navigator:
                                  f"{START_ESCAPE_M} m")
             return
         self._job_start, self._job_join = start, join
+        self._budget = Budget(self.cpu)
         self._job = plan_legs(grid, self._grid, start, self.goals, first, self.params, self.rng,
-                              self._now, self.pass_radius, self.any_angle, self)
+                              self._now, self.pass_radius, self.any_angle, self, self._budget)
 
     def _give_up(self, first: int, why: str) -> None:
         """No path can start: give up every goal from ``first`` on."""
@@ -274,6 +333,7 @@ class Navigator:
             self._replan = True  # the drone is past the join meanwhile: plan again from here
             return
         self.attempts = 0 if legs.marks and not legs.marks[-1].reason else self.attempts
+        self._overran = (-1, 0)
         self._planned = legs.next_goal
         if self.first_path_m is None and len(legs.path) > 1:
             self.first_path_m = path_length(legs.path)

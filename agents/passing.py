@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 
+from agents.budget import Budget, unbounded
 from common.occupancy import BlockedGrid
 
 Point = tuple[float, float]
@@ -41,13 +42,15 @@ def _feet(a: Point, b: Point, goals: Sequence[tuple[Point, float]]) -> list[Poin
 
 
 def straighten_through(grid: BlockedGrid, path: Sequence[Point],
-                       goals: Mapping[int, tuple[Point, float]]
+                       goals: Mapping[int, tuple[Point, float]], budget: Budget | None = None
                        ) -> tuple[list[Point], dict[int, int]]:
     """``path`` with bends removed where a free straight segment passes near enough each goal
     it skips, and the new vertex of every goal. ``goals`` maps a vertex of ``path`` to the goal
     it stands for and how near [m] the path must pass it (0 pins the vertex); the result maps
     each such vertex to its vertex in the new path. The ends are kept. A new segment is only
-    taken when ``grid`` shows it free; the original ones are assumed free."""
+    taken when ``grid`` shows it free; the original ones are assumed free. Each segment tried
+    counts on ``budget``."""
+    budget = budget or unbounded()
     n = len(path)
     if n <= 2:
         return list(path), {r: r for r in goals}
@@ -57,6 +60,7 @@ def straighten_through(grid: BlockedGrid, path: Sequence[Point],
     while i < n - 1:
         j, feet = i + 1, []
         for k in range(n - 1, i + 1, -1):
+            budget.tick("straightening")
             if not grid.segment_free(*path[i], *path[k]):
                 continue
             skipped = [goals[r] for r in range(i + 1, k) if r in goals]

@@ -2,7 +2,8 @@
 
 ``plan(grid, start, goal, rng, params, clock)`` is a pure function of its arguments: the blocked
 grid (``common.occupancy``), start and goal (x, y) [m; world], a numpy Generator, the planning
-configuration and a clock (seconds, for the time budget). It returns a ``Plan`` or None.
+configuration and a clock (seconds, for the time budget). It returns a ``Plan`` or None. A
+``budget`` (``agents.budget``) bounds each slice's iterations and CPU time on its own clock.
 
 The tree and its spatial indexes are ``agents.tree.Tree``; the path found is straightened by
 ``agents.smoothing``. The loop works on Python floats (numpy scalars are several times slower in
@@ -18,6 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from agents.budget import CHECK_EVERY, Budget, unbounded
 from agents.smoothing import refine, shortcut
 from agents.tree import Point, Tree
 from common.config import PlanningConfig
@@ -73,10 +75,11 @@ def _informed(u: np.ndarray, v: np.ndarray, start: Point, goal: Point,
 
 
 def plan(grid: BlockedGrid, start: Point, goal: Point, rng: np.random.Generator,
-         params: PlanningConfig, clock: Callable[[], float]) -> Plan | None:
+         params: PlanningConfig, clock: Callable[[], float],
+         budget: Budget | None = None) -> Plan | None:
     """RRT* from ``start`` to ``goal`` inside ``grid``'s window; None if no path was found
     within the iteration and time budget (or if start or goal is blocked)."""
-    steps = plan_in_slices(grid, start, goal, rng, params, clock)
+    steps = plan_in_slices(grid, start, goal, rng, params, clock, budget)
     while True:
         try:
             next(steps)
@@ -85,12 +88,14 @@ def plan(grid: BlockedGrid, start: Point, goal: Point, rng: np.random.Generator,
 
 
 def plan_in_slices(grid: BlockedGrid, start: Point, goal: Point, rng: np.random.Generator,
-                   params: PlanningConfig, clock: Callable[[], float]
-                   ) -> Generator[None, None, Plan | None]:
+                   params: PlanningConfig, clock: Callable[[], float],
+                   budget: Budget | None = None) -> Generator[None, None, Plan | None]:
     """``plan`` as a generator that pauses every ``SLICE_ITERATIONS`` samples drawn, so that
-    a control loop can plan between its frames; its return value is the plan."""
+    a control loop can plan between its frames; its return value is the plan. Every
+    ``CHECK_EVERY`` samples count on ``budget`` (``agents.budget.Overrun`` past its bounds)."""
     if grid.blocked(*start) or grid.blocked(*goal):
         return None
+    budget = budget or unbounded()
     t0 = clock()
     deadline = t0 + params.time_budget_s
     x0, y0, x1, y1 = grid.bounds
@@ -141,6 +146,8 @@ def plan_in_slices(grid: BlockedGrid, start: Point, goal: Point, rng: np.random.
                 gamma = GAMMA_SCALE * math.sqrt(min(width * height, _ellipse_area(
                     start, goal, best_cost)) / math.pi)
         j, k = k, k + 1
+        if k % CHECK_EVERY == 0:
+            budget.tick("RRT*", CHECK_EVERY)
         sx, sy = px[j], py[j]
         if not to_goal[j] and (blocked(sx, sy) or (best_cost < drawn_with and math.hypot(
                 sx - sx0, sy - sy0) + math.hypot(sx - gx, sy - gy) > best_cost)):
@@ -195,7 +202,7 @@ def plan_in_slices(grid: BlockedGrid, start: Point, goal: Point, rng: np.random.
         best_parent, first_iteration = m, it
     path = [*tree.path_to(best_parent), (gx, gy)]
     if params.shortcut:
-        path = refine(grid, shortcut(grid, path), rng, REFINE_ROUNDS)
+        path = refine(grid, shortcut(grid, path, budget), rng, REFINE_ROUNDS, budget)
     return Plan(path, path_length(path), it, len(tree.xs), first_iteration, tree)
 
 

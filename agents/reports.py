@@ -72,8 +72,9 @@ def person_report(drone_id: str, sighting: PersonSighting, state: DroneState) ->
 def agent_results(drone_id: str, record: PlanningRecord, dropped: dict[str, int],
                   sent: dict[str, int]) -> dict:
     """The agent's results for the mission report (``agent_<id>.json``): its planning figures
-    (CPU time [ms] of every leg searched for, rounded to us), rescues, and the messages it
-    dropped and sent per key."""
+    (CPU time [ms] of every leg searched for, rounded to us; steps dropped past their bounds),
+    rescues, and the messages it dropped and sent per key."""
     return {"drone_id": drone_id, "planning_ms": [round(v, 3) for v in record.planning_ms],
             "legs": record.legs, "replans": record.replans, "skipped": record.skipped,
-            "rescues": record.rescues, "bus_dropped": dict(dropped), "bus_sent": dict(sent)}
+            "overruns": record.overruns, "rescues": record.rescues,
+            "bus_dropped": dict(dropped), "bus_sent": dict(sent)}

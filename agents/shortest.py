@@ -27,6 +27,7 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from agents.budget import Budget, unbounded
 from common.geometry import path_length
 from common.occupancy import BlockedGrid
 
@@ -182,11 +183,14 @@ def cell_route(grid: BlockedGrid, start: Point, goal: Point, limit: float) -> li
     return [start, *zip(xs.tolist(), ys.tolist()), goal]
 
 
-def pull(grid: BlockedGrid, points: list[Point]) -> list[Point]:
+def pull(grid: BlockedGrid, points: list[Point], budget: Budget | None = None) -> list[Point]:
     """String pulling: keep a point, go on along the sequence while the kept point sees the
-    next one, keep the last seen, and so on. Consecutive points must see each other."""
+    next one, keep the last seen, and so on. Consecutive points must see each other. Each
+    point counts on ``budget``."""
+    budget = budget or unbounded()
     out = [points[0]]
     for j in range(1, len(points) - 1):
+        budget.tick("string pulling")
         if not grid.segment_free(*out[-1], *points[j + 1]):
             out.append(points[j])
     out.append(points[-1])
@@ -231,11 +235,15 @@ def _cut(grid: BlockedGrid, p: Point, v: Point, n: Point) -> tuple[Point, Point]
     return None
 
 
-def tighten_pass(grid: BlockedGrid, path: list[Point]) -> list[Point]:
-    """One pass over the interior corners: drop, slide or cut each (module docstring, 3)."""
+def tighten_pass(grid: BlockedGrid, path: list[Point], budget: Budget | None = None
+                 ) -> list[Point]:
+    """One pass over the interior corners: drop, slide or cut each (module docstring, 3);
+    each corner counts on ``budget``."""
+    budget = budget or unbounded()
     path = list(path)
     i = 1
     while i < len(path) - 1:
+        budget.tick("tightening")
         p, v, n = path[i - 1], path[i], path[i + 1]
         if grid.segment_free(*p, *n):
             del path[i]
@@ -252,11 +260,12 @@ def tighten_pass(grid: BlockedGrid, path: list[Point]) -> list[Point]:
     return path
 
 
-def tighten(grid: BlockedGrid, path: list[Point]) -> list[Point]:
+def tighten(grid: BlockedGrid, path: list[Point], budget: Budget | None = None
+            ) -> list[Point]:
     """Tightening passes until one gains less than ``TIGHT_TOL_M`` (at most ``TIGHT_PASSES``)."""
     length = path_length(path)
     for _ in range(TIGHT_PASSES):
-        path = tighten_pass(grid, path)
+        path = tighten_pass(grid, path, budget)
         shorter = path_length(path)
         if length - shorter < TIGHT_TOL_M:
             break
@@ -264,10 +273,12 @@ def tighten(grid: BlockedGrid, path: list[Point]) -> list[Point]:
     return path
 
 
-def shortest_path(grid: BlockedGrid, start: Point, goal: Point) -> list[Point] | None:
+def shortest_path(grid: BlockedGrid, start: Point, goal: Point,
+                  budget: Budget | None = None) -> list[Point] | None:
     """A shortest path [m; world] from ``start`` to ``goal`` inside ``grid``'s bounds whose
     every segment is ``grid.segment_free``: [start, corners..., goal]. None if start or goal is
-    blocked (or outside the bounds) or the goal cannot be reached. Pure and deterministic."""
+    blocked (or outside the bounds) or the goal cannot be reached. Pure and deterministic; the
+    string pulling and tightening count on ``budget``."""
     if grid.blocked(*start) or grid.blocked(*goal):
         return None
     start, goal = (float(start[0]), float(start[1])), (float(goal[0]), float(goal[1]))
@@ -278,5 +289,5 @@ def shortest_path(grid: BlockedGrid, start: Point, goal: Point) -> list[Point] |
     for limit in limits:
         points = cell_route(grid, start, goal, limit)
         if points is not None:
-            return tighten(grid, pull(grid, points))
+            return tighten(grid, pull(grid, points, budget), budget)
     return None

@@ -82,9 +82,10 @@ def test_a_sighting_becomes_a_world_frame_position() -> None:
 
 
 def test_the_results_hold_the_planning_figures_and_bus_counts_in_report_order() -> None:
-    record = PlanningRecord([1.23456, 2.0], 3, 1, 0, [{"assignment": 2}])
+    record = PlanningRecord([1.23456, 2.0], 3, 1, 0, [{"assignment": 2}], overruns=1)
     out = agent_results("d1", record, {"scan": 2}, {"k": 5})
-    assert list(out) == ["drone_id", "planning_ms", "legs", "replans", "skipped", "rescues",
-                         "bus_dropped", "bus_sent"]
+    assert list(out) == ["drone_id", "planning_ms", "legs", "replans", "skipped", "overruns",
+                         "rescues", "bus_dropped", "bus_sent"]
+    assert out["overruns"] == 1
     assert out["planning_ms"] == [1.235, 2.0] and out["legs"] == 3 and out["replans"] == 1
     assert out["rescues"] == [{"assignment": 2}] and out["bus_dropped"] == {"scan": 2}
