@@ -15,10 +15,14 @@ SIGINT/SIGTERM every child is stopped (SIGTERM, then SIGKILL after a grace perio
 from __future__ import annotations
 
 import argparse
+import contextlib
+import importlib
 import json
 import os
 import signal
+import subprocess
 import sys
+import threading
 import time
 from dataclasses import asdict
 from datetime import datetime
@@ -35,11 +39,13 @@ from common.process import (
     EXIT_TIMEOUT,
     EXIT_USAGE,
 )
-from common.supervisor import GRACE_S, Supervisor, tail
+from common.supervisor import GRACE_S, Child, Supervisor, tail
 from scripts.mission import TARGET_SPACING_M, plan_children, watch, watch_mission
 from world.forest import mission_forest
 
 ROOT = Path(__file__).resolve().parent.parent
+PRELOAD_AFTER_S = 60.0  # wall s after the start: import the analysis even if the world is slow
+RECORDER_DRAIN_S = 30.0  # wall s the recorder has, once stopped, to write what it holds
 NAME = "run_swarm"  # every refusal is one line "run_swarm: error: ..." and exit status 2
 EXIT_STATUS = f"""\
 exit status:
@@ -81,6 +87,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                         help="open PyBullet's 3D window (needs a display; default: none)")
     parser.add_argument("--run-dir", type=Path, default=None, metavar="DIR",
                         help="where logs and results go (default: runs/<time>-<mission>)")
+    parser.add_argument("--no-figures", action="store_true",
+                        help="write report.json only, not the figures and summary.md "
+                             "(scripts/plot_run.py RUN_DIR draws them later; default: all)")
     parser.add_argument("--no-dashboard", action="store_true",
                         help="no live terminal view; plain progress lines only (default: the "
                              "dashboard)")
@@ -141,6 +150,42 @@ def configure(args: argparse.Namespace) -> tuple[MissionConfig, Path] | int:
     return cfg, run_dir
 
 
+def preload_analysis(run_dir: Path, over: threading.Event) -> threading.Thread:
+    """Import what writes the report and the figures (matplotlib, scipy: seconds of CPU) on a
+    thread once the world flies (its log says it started; at the latest after
+    ``PRELOAD_AFTER_S``), while the launcher only watches, rather than after the mission, when
+    it would add its import time to the launcher's; nothing once the mission is ``over``."""
+    world_log = run_dir / "world.log"
+
+    def load() -> None:
+        deadline = time.monotonic() + PRELOAD_AFTER_S
+        while time.monotonic() < deadline:
+            if over.wait(0.2):
+                return
+            with contextlib.suppress(OSError):
+                if "event started" in world_log.read_text(errors="replace"):
+                    break
+        importlib.import_module("scripts.analysis.report")
+
+    thread = threading.Thread(target=load, name="preload-analysis", daemon=True)
+    thread.start()
+    return thread
+
+
+def stop_recorder(sup: Supervisor, recorder: Child) -> None:
+    """SIGTERM the recorder and give it ``RECORDER_DRAIN_S`` to write what it still holds and
+    close the recording: on a loaded machine it lags behind the mission by seconds, and killed
+    after the supervisor's grace the recording would end without its summary."""
+    if recorder.proc is not None and recorder.proc.poll() is None:
+        recorder.proc.send_signal(signal.SIGTERM)
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            recorder.proc.wait(RECORDER_DRAIN_S)
+        if recorder.proc.poll() is None:
+            print(f"launcher: the recorder did not finish writing in {RECORDER_DRAIN_S:g} s; "
+                  "stopping it", file=sys.stderr)
+    sup.stop(recorder)
+
+
 def run(args: argparse.Namespace, cfg: MissionConfig, sup: Supervisor) -> int:
     """Start the mission's children, watch them and stop them all (SIGINT and SIGTERM stop
     them too); the launcher's exit status so far."""
@@ -167,10 +212,12 @@ def run(args: argparse.Namespace, cfg: MissionConfig, sup: Supervisor) -> int:
                                                if c.proc), flush=True)
         code = (watch(children) if args.goto
                 else watch_mission(sup, children, echo=args.no_dashboard))
-        for role, wait_s in (("dashboard", GRACE_S), ("recorder", 0.0)):
-            for child in children:
-                if child.role == role:
-                    sup.stop(child, wait_s)  # the dashboard ends by itself once it saw the end
+        for child in children:
+            if child.role == "dashboard":
+                sup.stop(child, GRACE_S)  # it ends by itself once it saw the end
+        for child in children:
+            if child.role == "recorder":
+                stop_recorder(sup, child)
     except KeyboardInterrupt:
         print(f"launcher: {signal.Signals(interrupted[0]).name if interrupted else 'interrupt'}"
               "; stopping every process", file=sys.stderr)
@@ -188,24 +235,29 @@ def main(argv: list[str] | None = None) -> int:
     if isinstance(configured, int):
         return configured
     cfg, run_dir = configured
-    # only now: matplotlib and the analysis take seconds to import, a refusal none
-    from scripts.analysis.report import (
-        write_aborted_report,
-        write_figures_and_summary,
-        write_report,
-    )
     what = f"goto {args.goto}" if args.goto else f"scan with the {cfg.coverage.allocator} allocator"
     print(f"launcher: mission {cfg.name!r}, {cfg.drones} drone(s), {what}, "
           f"run directory {run_dir}", flush=True)
     sup = Supervisor(run_dir, cwd=ROOT)
     wall0 = time.monotonic()
-    code = run(args, cfg, sup)
+    over = threading.Event()
+    preload = preload_analysis(run_dir, over)
+    try:
+        code = run(args, cfg, sup)
+    finally:
+        over.set()
+        preload.join()
+    from scripts.analysis.report import (
+        write_aborted_report,
+        write_figures_and_summary,
+        write_report,
+    )
     if sup.failure and args.goto is None:
         write_aborted_report(run_dir, sup.failure, time.monotonic() - wall0)
     if code != EXIT_OK:
         return code
     report = write_report(run_dir, time.monotonic() - wall0)
-    if report is not None:
+    if report is not None and not args.no_figures:
         write_figures_and_summary(run_dir, report)
     outcome = report.get("outcome", "complete") if report else "unknown"
     if args.goto is None and outcome != "complete":
