@@ -29,8 +29,8 @@ pytestmark = pytest.mark.slow
 
 def test_a_killed_coordinator_comes_back_from_its_journal_and_the_mission_completes(
         repo_root, tmp_path, mission) -> None:
-    proc = launch(repo_root, "--no-dashboard", *SMALL, *PERSON_AT, "--mission", mission,
-                  "--run-dir", str(tmp_path))
+    proc = launch(repo_root, "--no-dashboard", "--no-figures", *SMALL, *PERSON_AT,
+                  "--mission", mission, "--run-dir", str(tmp_path))
     coordinator_log = tmp_path / "coordinator.log"
 
     wait_for(lambda: cells_scanned(coordinator_log) >= 12

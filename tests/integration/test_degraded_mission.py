@@ -4,25 +4,16 @@ report's verdict and degradation, the launcher's record and warning, the summary
 from __future__ import annotations
 
 import json
-import os
-import signal
 
 import pytest
-
-from tests.integration.conftest import SMALL
-from tests.integration.test_run_swarm import cells_scanned, launch, process_pid, wait_for
 
 pytestmark = pytest.mark.slow
 
 
 def test_a_scout_killed_mid_mission_makes_the_complete_mission_degraded(
-        repo_root, tmp_path, mission) -> None:
-    proc = launch(repo_root, "--no-dashboard", *SMALL, "--mission", mission,
-                  "--run-dir", str(tmp_path))
-    wait_for(lambda: cells_scanned(tmp_path / "coordinator.log") >= 6, 120,
-             "a few cells scanned")
-    os.kill(process_pid(tmp_path, "d2"), signal.SIGKILL)
-    _, err = proc.communicate(timeout=300)
+        scout_killed_run) -> None:
+    tmp_path, proc = scout_killed_run  # d2 SIGKILLed a few cells in (tests/integration/conftest)
+    err = proc.stderr
     assert proc.returncode == 0, err[-3000:]  # complete is complete ...
     report = json.loads((tmp_path / "report.json").read_text())
     assert report["outcome"] == "complete"

@@ -45,7 +45,8 @@ def hub_endpoint(run_dir: Path) -> str:
 def test_rogue_tokens_under_every_prefix_fool_nobody_and_the_mission_completes(
         repo_root, tmp_path, mission) -> None:
     proc = subprocess.Popen([str(repo_root / "scripts" / "run_swarm.sh"), "--no-dashboard",
-                             *SMALL, "--mission", mission, "--run-dir", str(tmp_path)],
+                             "--no-figures", *SMALL, "--mission", mission, "--run-dir",
+                             str(tmp_path)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             cwd=repo_root)
     try:

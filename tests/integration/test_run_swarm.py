@@ -12,55 +12,27 @@ from pathlib import Path
 import pytest
 
 from scripts.launch import main as launcher_main
-from tests.integration.conftest import PERSON_AT, SMALL
+from tests.integration.conftest import KILLED_AFTER_CELLS, PERSON_AT, SMALL, SMALL_CELLS
+from tests.integration.missions import (  # noqa: F401  (cells_scanned: other tests take it here)
+    cells_scanned,
+    launch,
+    pid_alive,
+    process_pid,
+    wait_for,
+)
 
 pytestmark = pytest.mark.slow
 NO_TREES = ("--set", "forest.trees=0")  # the goto flight flies straight: nothing to plan around
 
 
-def launch(repo_root: Path, *args: str) -> subprocess.Popen:
-    return subprocess.Popen([str(repo_root / "scripts" / "run_swarm.sh"), *args],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            cwd=repo_root)
-
-
-def pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    return True
-
-
-def cells_scanned(coordinator_log: Path) -> int:
-    """The cells scanned in the coordinator's last progress line (0 before the first)."""
-    text = coordinator_log.read_text() if coordinator_log.exists() else ""
-    lines = [x for x in text.splitlines() if "cells scanned" in x]
-    return int(lines[-1].split(" s sim, ")[1].split("/")[0]) if lines else 0
-
-
-def process_pid(run_dir: Path, node_id: str) -> int:
-    """The pid the launcher's ``processes.json`` gives for ``node_id`` (an agent's drone id,
-    or a role such as ``coordinator``)."""
-    return next(p["pid"] for p in json.loads((run_dir / "processes.json").read_text())
-                if p["id"] == node_id)
-
-
-def wait_for(condition, timeout: float, what: str) -> None:
-    deadline = time.monotonic() + timeout
-    while not condition():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out waiting for {what}")
-        time.sleep(0.05)
-
-
 def test_one_drone_flies_to_its_target_and_the_launcher_exits_0(repo_root, tmp_path,
                                                                    mission) -> None:
     proc = launch(repo_root, "--drones", "1", "--goto", "5,5,2", "--no-dashboard", *NO_TREES,
-                  "--mission", mission, "--run-dir", str(tmp_path))
+                  "--no-figures", "--mission", mission, "--run-dir", str(tmp_path))
     out, err = proc.communicate(timeout=240)
     assert proc.returncode == 0, err
     assert "mission complete" in out
+    assert not list(tmp_path.glob("*.png")) and not (tmp_path / "summary.md").exists()
     roles = {(p["role"], p["id"]) for p in json.loads((tmp_path / "processes.json").read_text())}
     assert roles == {("recorder", "recorder"), ("world", "world"),
                      ("coordinator", "coordinator"), ("agent", "d1")}
@@ -201,7 +173,8 @@ def test_two_scouts_scan_a_small_forest_completely_and_come_home(small_run) -> N
     report = json.loads((tmp_path / "report.json").read_text())
     assert report["outcome"] == "complete" and report["allocator"] == "balanced"
     assert report["coverage"]["area_fraction"] >= 0.99
-    assert report["coverage"]["cells_scanned"] + report["coverage"]["cells_unreachable"] == 49
+    assert report["coverage"]["cells_scanned"] + report["coverage"]["cells_unreachable"] == \
+        SMALL_CELLS
     assert report["collisions"] == 0
     scouts = [d for d in report["drones"] if d["role"] == "scout"]
     assert {d["id"] for d in scouts} == {"d1", "d2"}
@@ -219,9 +192,9 @@ def test_two_scouts_scan_a_small_forest_completely_and_come_home(small_run) -> N
 
 
 def run_rescue(repo_root, tmp_path, mission, *args: str) -> dict:
-    proc = launch(repo_root, "--no-dashboard", "--drones", "2", "--set", "forest.width_m=15",
-                  "--set", "forest.height_m=15", "--set", "forest.trees=40", *args,
-                  "--mission", mission, "--run-dir", str(tmp_path))
+    proc = launch(repo_root, "--no-dashboard", "--no-figures", "--drones", "2", "--set",
+                  "forest.width_m=15", "--set", "forest.height_m=15", "--set", "forest.trees=40",
+                  *args, "--mission", mission, "--run-dir", str(tmp_path))
     _, err = proc.communicate(timeout=300)
     assert proc.returncode == 0, err[-3000:]
     return json.loads((tmp_path / "report.json").read_text())
@@ -247,35 +220,31 @@ def test_an_enclosed_person_is_reported_unreachable_and_the_mission_completes(
 
 
 def test_a_scout_killed_mid_mission_is_replaced_and_the_scan_still_completes(
-        repo_root, tmp_path, mission) -> None:
-    proc = launch(repo_root, "--no-dashboard", *SMALL, "--mission", mission,
-                  "--run-dir", str(tmp_path))
-    coordinator_log = tmp_path / "coordinator.log"
-    wait_for(lambda: cells_scanned(coordinator_log) >= 6, 120, "a few cells scanned")
-    victim = process_pid(tmp_path, "d2")
-    os.kill(victim, signal.SIGKILL)
-    _, err = proc.communicate(timeout=300)
-    assert proc.returncode == 0, err[-3000:]
-    assert "agent-d2 died" in err and "killed" in err
-    log = coordinator_log.read_text()
+        scout_killed_run) -> None:
+    tmp_path, proc = scout_killed_run  # d2 SIGKILLed once KILLED_AFTER_CELLS were scanned
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "agent-d2 died" in proc.stderr and "killed" in proc.stderr
+    log = (tmp_path / "coordinator.log").read_text()
     assert "d2 is gone" in log and "re-split" in log
     assert "failsafe d2" in (tmp_path / "world.log").read_text()  # the world lands it
     report = json.loads((tmp_path / "report.json").read_text())
     assert report["outcome"] == "complete" and report["coverage"]["area_fraction"] >= 0.99
-    assert report["coverage"]["cells_scanned"] + report["coverage"]["cells_unreachable"] == 49
+    assert report["coverage"]["cells_scanned"] + report["coverage"]["cells_unreachable"] == \
+        SMALL_CELLS
+    assert report["coverage"]["cells_scanned"] >= KILLED_AFTER_CELLS
 
 
 def test_a_stalled_scout_is_worked_around_and_taken_back_when_it_resumes(
         repo_root, tmp_path, mission) -> None:
-    proc = launch(repo_root, "--no-dashboard", *SMALL, "--mission", mission,
+    proc = launch(repo_root, "--no-dashboard", "--no-figures", *SMALL, "--mission", mission,
                   "--run-dir", str(tmp_path))
     coordinator_log = tmp_path / "coordinator.log"
 
     def logged(text: str) -> bool:
         return coordinator_log.exists() and text in coordinator_log.read_text()
 
-    wait_for(lambda: logged("2/49 cells scanned") or logged("3/49 cells scanned")
-             or logged("4/49 cells scanned"), 120, "the scan to get going")
+    wait_for(lambda: any(logged(f"{n}/{SMALL_CELLS} cells scanned") for n in (2, 3, 4)), 120,
+             "the scan to get going")
     victim = process_pid(tmp_path, "d2")
     os.kill(victim, signal.SIGSTOP)  # its Zenoh threads stop too, its token stays
     try:
@@ -293,8 +262,8 @@ def test_a_stalled_scout_is_worked_around_and_taken_back_when_it_resumes(
 
 def test_with_the_rescue_drone_killed_on_its_way_a_scout_delivers_the_relief(
         repo_root, tmp_path, mission) -> None:
-    proc = launch(repo_root, "--no-dashboard", *SMALL, *PERSON_AT, "--mission", mission,
-                  "--run-dir", str(tmp_path))
+    proc = launch(repo_root, "--no-dashboard", "--no-figures", *SMALL, *PERSON_AT,
+                  "--mission", mission, "--run-dir", str(tmp_path))
     coordinator_log = tmp_path / "coordinator.log"
     wait_for(lambda: coordinator_log.exists()
              and "event rescue_dispatched r1" in coordinator_log.read_text(), 180,
