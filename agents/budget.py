@@ -13,8 +13,8 @@ CPU time is the thread's own (``time.thread_time``): the wall clock would count 
 processes a loaded machine runs, and the sim clock stands still while the world waits for this
 agent. Pure code is handed the clock, so tests can pass one that says what they want. The
 bounds are far above what any step has been measured to need (a slice of RRT* samples takes a
-few tens of milliseconds, a whole leg at most about a tenth of a second), so a run where none
-fires plans exactly as without them.
+few tens of milliseconds; the costliest steps measured, the last slices of attempts on an
+enclosed goal, about 0.1 s), so a run where none fires plans exactly as without them.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-STEP_CPU_S = 0.25  # thread CPU time [s] of one step (the world waits 0.5 s of wall time)
+STEP_CPU_S = 0.4  # thread CPU time [s] of one step (the world waits 0.5 s of wall time)
 STEP_ITERATIONS = 200_000  # loop iterations of one step (a slice of RRT* draws 256 samples)
 JOB_CPU_S = 30.0  # thread CPU time [s] of a whole planning job (all attempts, all legs)
 JOB_STEPS = 4_800  # steps of a planning job: 100 sim s at 48 frames a second

@@ -212,9 +212,9 @@ def test_a_step_over_its_cpu_bound_drops_the_job_and_holds_then_gives_the_goal_u
         sp = nav.step(start, DT, lambda: CASE["sim_time_s"])
     assert nav.overruns == 1 and nav._job is None and nav.state is NavState.PLANNING
     assert np.allclose(sp.position, [*start, CASE["altitude_m"]]) and not sp.velocity.any()
-    assert nav.overrun == "legs: the step took more than 250 ms of CPU time after 1 iterations"
+    assert nav.overrun == "legs: the step took more than 400 ms of CPU time after 1 iterations"
     assert caplog.messages == ["planning or following towards goal 0 overran (legs: the step "
-                               "took more than 250 ms of CPU time after 1 iterations): job "
+                               "took more than 400 ms of CPU time after 1 iterations): job "
                                "dropped, holding and planning again"]
     attempts = CFG.planning.max_attempts
     for k in range(1, attempts):
@@ -227,18 +227,18 @@ def test_a_step_over_its_cpu_bound_drops_the_job_and_holds_then_gives_the_goal_u
 
 
 def test_an_rrt_slice_over_its_cpu_bound_is_dropped_and_planned_again() -> None:
-    """A CPU clock of 20 ms a reading: straight legs and a few checks fit in a step, a slice
-    of RRT* samples (a reading every 16) does not; once the clock is the thread's own again,
-    the next plan goes through."""
+    """A CPU clock of 30 ms a reading: the first checks fit in a step, a slice of RRT* samples
+    (a reading every 16) does not; once the clock says little time passes, the next plan goes
+    through."""
     trunks = np.array([[10.0, 10.0, 0.6]])
     grid = blocked_from_circles(GridGeometry(20.0, 20.0, 0.1), trunks, 0.25)
-    clock = Ticking(0.02)
+    clock = Ticking(0.03)
     nav = Navigator([(16.0, 10.0)], 3.0, CFG.planning, 2.0, 3.0, 0.1,
                     np.random.default_rng(0), cpu=clock)
     nav.update_map(grid)
     xy = np.array([4.0, 10.0])
     sp = nav.step(xy, DT, lambda: 0.0)
-    assert nav.overruns == 1 and nav.overrun.startswith("RRT*: the step took more than 250 ms")
+    assert nav.overruns == 1 and nav.overrun.startswith("RRT*: the step took more than 400 ms")
     assert nav._job is None and nav.state is NavState.PLANNING and not sp.velocity.any()
     nav.cpu = Ticking(1e-6)
     fly(nav, xy, DT, 48 * 30, lambda n: n.state is NavState.ARRIVED)
