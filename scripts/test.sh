@@ -8,4 +8,5 @@ cd "$ROOT"
 ruff check .
 mypy --strict common
 mypy world agents coordinator scripts/analysis
-exec python -m pytest "$@"
+# two workers: the missions one at a time on one, every other module on either (tests/conftest.py)
+exec python -m pytest -n 2 --dist loadgroup --no-loadscope-reorder "$@"

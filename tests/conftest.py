@@ -1,4 +1,5 @@
-"""Shared fixtures: real Zenoh sessions on loopback, one mission name per test."""
+"""Shared fixtures: real Zenoh sessions on loopback, one mission name per test; and how the
+suite is split between pytest-xdist's workers (``scripts/test.sh`` runs ``-n 2``)."""
 
 from __future__ import annotations
 
@@ -34,6 +35,28 @@ def hub_endpoint() -> Iterator[str]:
 
 
 BusFactory = Callable[[str], Bus]
+
+MISSIONS = "missions"  # the xdist group of tests flown one at a time, on one worker
+MISSION_MODULES = ("test_lockstep.py",)  # in-process flights under the world's 0.5 s bound
+
+
+def flies_a_mission(item: pytest.Item) -> bool:
+    """Whether ``item`` runs real mission processes (the ``slow`` marker) or an in-process
+    flight that a loaded machine could push past the world's 0.5 s command bound."""
+    return item.get_closest_marker("slow") is not None or item.path.name in MISSION_MODULES
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Under pytest-xdist (``--dist loadgroup``): the tests that fly missions form one group,
+    run first and one at a time on one worker (two missions at once on this 2-core machine
+    were seen to miss the world's 0.5 s command bound); every other module is a group of its
+    own (its module fixtures built once), spread over the workers meanwhile."""
+    if not hasattr(config, "workerinput"):  # not an xdist worker: the order stays as it is
+        return
+    for item in items:
+        group = MISSIONS if flies_a_mission(item) else item.nodeid.split("::")[0]
+        item.add_marker(pytest.mark.xdist_group(group))
+    items.sort(key=lambda item: not flies_a_mission(item))  # stable: the missions first
 
 
 @pytest.fixture
