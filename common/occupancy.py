@@ -63,7 +63,7 @@ class BlockedGrid:
             return False  # the box is convex: a segment between inside points stays inside
         inv = 1.0 / self.res
         ax, ay, bx, by = ax * inv, ay * inv, bx * inv, by * inv
-        nx, clear = self.nx, self.steps
+        nx, ny, clear = self.nx, self.ny, self.steps
         if clear[int((ay + by) * 0.5) * nx + int((ax + bx) * 0.5)] == 0:
             return False  # the midpoint's cell: many blocked segments end here, cheaply
         length = math.hypot(bx - ax, by - ay)
@@ -80,16 +80,28 @@ class BlockedGrid:
                 return False
             if t >= length:
                 return True
-            if d >= 2:  # floor(clearance) - sqrt(2) > 1/2 cell: skip ahead
-                t += d - 1.4143
-                if t > length:
-                    t = length
-                continue
-            tx = (col + sx - x) / ux if ux else math.inf
-            ty = (row + sy - y) / uy if uy else math.inf
-            t += (tx if tx < ty else ty) + 1e-9
-            if t >= length:
-                return clear[int(by) * nx + int(bx)] > 0
+            if d < 2:
+                # Near obstacles, cell by cell on integer cells: a point recomputed from t can
+                # sit a rounding error short of a border (a segment along a grid line) and
+                # never cross it. The walk ends in a cell with room, or at the segment's end.
+                tnx = t + (col + sx - x) / ux if ux else math.inf
+                tny = t + (row + sy - y) / uy if uy else math.inf
+                dtx = 1.0 / abs(ux) if ux else math.inf
+                dty = 1.0 / abs(uy) if uy else math.inf
+                while d < 2:
+                    if tnx < tny:
+                        t, tnx, col = tnx, tnx + dtx, col + (1 if sx else -1)
+                    else:
+                        t, tny, row = tny, tny + dty, row + (1 if sy else -1)
+                    if t >= length or not (0 <= col < nx and 0 <= row < ny):
+                        return clear[int(by) * nx + int(bx)] > 0
+                    d = clear[row * nx + col]
+                    if d == 0:
+                        return False
+            # floor(clearance) - sqrt(2) > 1/2 cell around any point of this cell: skip ahead
+            t += d - 1.4143
+            if t > length:
+                t = length
 
     def window(self, xmin: float, ymin: float, xmax: float, ymax: float) -> BlockedGrid:
         """The same grid, usable only inside the box (clipped to the current bounds)."""

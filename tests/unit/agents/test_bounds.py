@@ -5,10 +5,9 @@ time on a clock it is given, and one that overruns is dropped with the drone hol
 two CPU hogs): scout d2's first planning step after its take-off, on its map of that moment. It
 never returned: ``BlockedGrid.segment_free`` walked a segment from the drone, exactly on the grid
 line x = 1.6 m, to a point one ulp west of it, beside a trunk, in steps of 1e-9 cells that
-rounding no longer showed in x. The tests below count what that walk does per call (its lines,
-with a tracer): a walk past ``WALK_LINES`` fails the test instead of hanging it. As long as
-``common.occupancy`` still walks so, the tests that need its walk to end are expected to fail
-(``stalls_in_common``); the bounds of the agent's own loops are tested without reaching it.
+rounding no longer showed in x (fixed in ``common.occupancy``: the walk near obstacles steps
+whole cells). The tests below count what that walk does per call (its lines, with a tracer): a
+walk past ``WALK_LINES`` fails the test instead of hanging it.
 """
 
 from __future__ import annotations
@@ -81,22 +80,6 @@ def case_grids() -> tuple[BlockedGrid, BlockedGrid]:
     return check, plan
 
 
-def walk_stalls() -> bool:
-    """Whether ``common.occupancy`` still walks the case's segment without end."""
-    try:
-        with bounded_walks():
-            case_grids()[1].segment_free(*CASE["stalled_segment"])
-    except Stalled:
-        return True
-    return False
-
-
-stalls_in_common = pytest.mark.xfail(
-    walk_stalls(), strict=True, raises=Stalled,
-    reason="BlockedGrid.segment_free (common/occupancy.py) walks a segment on a cell border "
-           "in steps that no longer move it: the fix is asked of common/'s owner")
-
-
 def scout(cpu: Callable[[], float] | None = None) -> Navigator:
     """Scout d2 of the case as its flight made it at the end of the take-off."""
     extra = {} if cpu is None else {"cpu": cpu}
@@ -157,7 +140,6 @@ def test_a_budget_bounds_a_step_by_iterations_and_cpu_time_and_a_job_by_both() -
         budget.begin()
 
 
-@stalls_in_common
 def test_the_take_off_that_hung_plans_its_first_legs_within_bounds() -> None:
     """The step that never returned now returns, and the first path comes within a few
     frames, none of its steps over a bound (the drone holds meanwhile)."""
@@ -173,7 +155,6 @@ def test_the_take_off_that_hung_plans_its_first_legs_within_bounds() -> None:
     assert all(check.segment_free(*a, *b) for a, b in zip(path, path[1:]))
 
 
-@stalls_in_common
 @pytest.mark.parametrize("blocked_at", [10, 30, 50])
 def test_a_replan_from_a_point_on_a_cell_border_beside_a_trunk_returns(blocked_at: int) -> None:
     """The replanning state of the report: the scout flies north on the grid line x = 1.6 m
