@@ -264,7 +264,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"launcher: mission {outcome}: {report.get('reason', '') if report else ''}",
               file=sys.stderr)
         return EXIT_FAILED
-    print(f"launcher: mission {outcome}")
+    print(f"launcher: mission {report.get('verdict', outcome) if report else outcome}")
     return EXIT_OK
 
 
