@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import time
 
@@ -142,8 +143,12 @@ def test_a_stalled_scout_is_worked_around_and_taken_back_when_it_resumes(
     def logged(text: str) -> bool:
         return coordinator_log.exists() and text in coordinator_log.read_text()
 
-    wait_for(lambda: any(logged(f"{n}/{SMALL_CELLS} cells scanned") for n in (2, 3, 4)), 120,
-             "the scan to get going")
+    def scanning() -> bool:  # some cells scanned, most still ahead (progress every 5 sim s)
+        text = coordinator_log.read_text() if coordinator_log.exists() else ""
+        done = [int(n) for n in re.findall(rf"(\d+)/{SMALL_CELLS} cells scanned", text)]
+        return any(1 <= n <= SMALL_CELLS // 2 for n in done)
+
+    wait_for(scanning, 120, "the scan to get going")
     victim = process_pid(tmp_path, "d2")
     os.kill(victim, signal.SIGSTOP)  # its Zenoh threads stop too, its token stays
     try:
