@@ -24,7 +24,20 @@ from rich.text import Text
 from common.grid import Cell
 from common.messages import COORDINATOR, WORLD
 from coordinator.dashboard.drones import DroneRow, Link, Role
-from coordinator.dashboard.state import DashboardState, PersonStatus
+from coordinator.dashboard.events import event_log
+from coordinator.dashboard.glyphs import (
+    COVERAGE_BG,
+    GLYPHS,
+    MAP_STYLES,
+    PERSON_GLYPHS,
+    RESCUE_COLOUR,
+    RESCUE_TRAIL,
+    SCOUT_TRAIL,
+    drone_colour,
+    legend_items,
+    legend_lines,
+)
+from coordinator.dashboard.state import DashboardState
 
 HEADER_LINES = 3
 BAR_LINES = 1
@@ -32,33 +45,11 @@ MIN_BOTTOM_LINES = 6  # below this the map and event log are left out
 MIN_EVENTS_WIDTH = 56  # the event log keeps at least this; the map gets the rest
 CHAR_ASPECT = 2.0  # a terminal character is about twice as tall as wide
 
-GLYPHS = {Cell.UNKNOWN: "░", Cell.FREE: " ", Cell.OCCUPIED: "█"}
-MAP_STYLES = {Cell.UNKNOWN: "grey30", Cell.FREE: "", Cell.OCCUPIED: "orange3"}
-COVERAGE_BG = ("", "on #10301a", "on #3a1010")  # pending, scanned, unreachable
-SCOUT_TRAIL, RESCUE_TRAIL = "·", "•"
-PERSON_GLYPHS = {PersonStatus.FOUND: ("P", "bold white on red"),
-                 PersonStatus.DISPATCHED: ("P", "bold white on dark_orange"),
-                 PersonStatus.SERVED: ("+", "bold white on green4"),
-                 PersonStatus.UNREACHABLE: ("X", "bold white on magenta")}
-SCOUT_COLOURS = ("cyan", "yellow", "bright_blue", "bright_green", "orange1", "deep_sky_blue1",
-                 "gold1", "spring_green1", "turquoise2", "khaki1")
-RESCUE_COLOUR = "bright_magenta"
 PHASE_STYLES = {"waiting": "dim", "scanning": "bold cyan", "returning": "bold yellow",
                 "complete": "bold green", "incomplete": "bold red", "aborted": "bold red"}
 LINK_STYLES = {Link.UNSEEN: "dim", Link.ALIVE: "green", Link.STALE: "yellow",
                Link.SILENT: "dark_orange", Link.LOST: "bold red", Link.LEFT: "dim"}
-EVENT_STYLES = {"person_found": "bold red", "rescue_dispatched": "magenta",
-                "relief_delivered": "bold green", "person_unreachable": "red",
-                "drone_lost": "bold red", "cell_unreachable": "yellow", "collision": "red",
-                "failsafe": "red", "failsafe_landed": "red", "agent_silent": "dark_orange",
-                "agent_back": "green", "replanned": "cyan", "phase": "bold", "link": "yellow",
-                "started": "dim", "stopped": "dim"}
 
-
-def drone_colour(row: DroneRow) -> str:
-    if row.role is Role.RESCUE:
-        return RESCUE_COLOUR
-    return SCOUT_COLOURS[row.index % len(SCOUT_COLOURS)]
 
 
 def fmt_duration(seconds: float) -> str:
@@ -341,46 +332,6 @@ def map_canvas(state: DashboardState, rows_: list[DroneRow], cols: int, rows: in
     return canvas
 
 
-def legend_items(rows: list[DroneRow], compact: bool = False) -> list[tuple[str, str, str]]:
-    """What the map's glyphs and colours mean, as (glyph, its style, meaning): the map
-    cells, the coverage cells' backgrounds, each drone's marker, the trails and persons;
-    ``compact``: only the backgrounds and the markers, in short words (a small map)."""
-    if compact:
-        return [("  ", COVERAGE_BG[1], "scanned"), ("  ", COVERAGE_BG[2], "unreachable"),
-                *((r.marker, f"bold black on {drone_colour(r)}", r.drone_id) for r in rows)]
-    items = [(GLYPHS[Cell.OCCUPIED], MAP_STYLES[Cell.OCCUPIED], "trunk"),
-             (GLYPHS[Cell.UNKNOWN], MAP_STYLES[Cell.UNKNOWN], "unknown"),
-             ("  ", COVERAGE_BG[1], "cell scanned"), ("  ", COVERAGE_BG[2], "cell unreachable")]
-    items += [(r.marker, f"bold black on {drone_colour(r)}", f"{r.role.value} {r.drone_id}")
-              for r in rows]
-    items += [(SCOUT_TRAIL, "", "trail"), (RESCUE_TRAIL, f"bold {RESCUE_COLOUR}", "rescue trail")]
-    names = {PersonStatus.FOUND: "person found", PersonStatus.DISPATCHED: "rescue on its way",
-             PersonStatus.SERVED: "served", PersonStatus.UNREACHABLE: "unreachable person"}
-    items += [(glyph, style, names[status]) for status, (glyph, style) in PERSON_GLYPHS.items()]
-    return items
-
-
-def legend_lines(items: list[tuple[str, str, str]], width: int) -> list[Text]:
-    """The legend packed into lines of at most ``width`` characters, two spaces between
-    entries (none at all when an entry does not fit)."""
-    lines: list[Text] = []
-    line = Text(no_wrap=True)
-    for glyph, style, label in items:
-        size = len(glyph) + 1 + len(label)
-        if size > width:
-            return []
-        if line.cell_len and line.cell_len + 2 + size > width:
-            lines.append(line)
-            line = Text(no_wrap=True)
-        if line.cell_len:
-            line.append("  ")
-        line.append(glyph, style)
-        line.append(" " + label, "dim")
-    if line.cell_len:
-        lines.append(line)
-    return lines
-
-
 MIN_MAP_ROWS = 4  # fewer map rows than this and the legend is left out
 
 
@@ -422,66 +373,3 @@ def map_and_events(state: DashboardState, rows: list[DroneRow], width: int, heig
     return grid
 
 
-TIME_COLUMN = 11  # "  123.4 s  " before each event's text
-
-
-def wrap_words(text: str, width: int) -> list[str]:
-    """``text`` in lines of at most ``width`` characters, broken between words (a word
-    longer than a line broken inside it)."""
-    width = max(1, width)
-    out: list[str] = []
-    line = ""
-    for word in text.split():
-        while len(word) > width:
-            if line:
-                out.append(line)
-                line = ""
-            out.append(word[:width])
-            word = word[width:]
-        if line and len(line) + 1 + len(word) > width:
-            out.append(line)
-            line = word
-        else:
-            line = f"{line} {word}" if line else word
-    return [*out, line] if line or not out else out
-
-
-def event_log(state: DashboardState, width: int, height: int) -> Panel:
-    """The newest events that fit, in sim-time order, each wrapped under its text (the
-    time column left clear) rather than cut."""
-    room = max(0, height - 2)
-    inner = max(1, width - 4 - TIME_COLUMN)  # borders and padding
-    picked: list[tuple[float, str, list[str]]] = []
-    used = 0
-    for line in reversed(state.events):
-        if used >= room:
-            break
-        parts = wrap_words(line.text, inner)
-        if used + len(parts) > room:
-            if picked:
-                break  # an older event is left out whole rather than shown in part
-            parts = parts[:room]
-        picked.append((line.sim_time, line.kind, parts))
-        used += len(parts)
-    text = Text(no_wrap=True, overflow="ellipsis")
-    first = True
-    for sim_time, kind, parts in reversed(picked):
-        style = EVENT_STYLES.get(kind, "")
-        for k, part in enumerate(parts):
-            if not first:
-                text.append("\n")
-            first = False
-            text.append(f"{sim_time:7.1f} s  " if k == 0 else " " * TIME_COLUMN, "dim")
-            text.append(part, style)
-    ignored = sum(state.ignored.values())
-    notes = [f"ignored {ignored}"] if ignored else []
-    if state.bus_rejects:
-        notes.append(f"rejected here {state.bus_rejects}")
-    dropped = state.dropped_by()
-    if any(dropped.values()):
-        notes.append("dropped " + " ".join(f"{who} {n}" for who, n in dropped.items() if n))
-    if state.map_gaps:
-        notes.append(f"map gaps {state.map_gaps}")
-    return Panel(text, title="events", title_align="left",
-                 subtitle=Text(", ".join(notes)) if notes else None, width=width, height=height,
-                 box=box.ROUNDED)

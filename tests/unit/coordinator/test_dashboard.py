@@ -22,14 +22,12 @@ from common.messages import (
     WorldEvent,
 )
 from coordinator.dashboard.drones import TRAIL_POINTS, Link, Role
+from coordinator.dashboard.events import TIME_COLUMN, event_log
+from coordinator.dashboard.glyphs import COVERAGE_BG, legend_items
 from coordinator.dashboard.state import DashboardState
 from coordinator.dashboard.view import (
-    COVERAGE_BG,
     MIN_EVENTS_WIDTH,
-    TIME_COLUMN,
     MapCanvas,
-    event_log,
-    legend_items,
     map_canvas,
     map_layout,
     render,
