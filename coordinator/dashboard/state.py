@@ -41,6 +41,7 @@ from common.messages import (
 )
 from common.replica import MapReplica
 from coordinator.dashboard.drones import DroneRow, DroneTrack, Link, Role
+from coordinator.dashboard.event_texts import cell_unreachable_text, lost_text, world_event_text
 
 EVENT_LINES = 200
 RTF_WINDOW_S = 10.0  # wall s over which the real-time factor is measured
@@ -332,17 +333,11 @@ class DashboardState:
         elif kind == MissionEventKind.DRONE_LOST:
             lost = self.drones.get(d)
             role = lost.role_name if lost is not None else "drone"
-            # the coordinator's detail names the drone with its role then ("scout d2 lost
-            # (token withdrawn) with ..."): kept as it is; else the role as seen here
-            head, named, _ = msg.detail.partition(f"{d} lost")
-            text = msg.detail if named and head.strip() else f"{role} {d} lost: {msg.detail}"
+            text = lost_text(msg.detail, d, role)
             if mark is not None and mark.status is PersonStatus.DISPATCHED:
                 mark.status = PersonStatus.FOUND  # it waits for another rescue drone
         else:
-            # the detail reads "cell (col, row): why"
-            where, sep, why = msg.detail.partition(": ")
-            reason = why if sep and where.startswith("cell") else msg.detail
-            text = f"cell {self.cell_of(x, y) or '?'} unreachable: {reason}"
+            text = cell_unreachable_text(msg.detail, self.cell_of(x, y))
         self._log(msg.sim_time, kind, text)
         self._advance(msg.sim_time, wall_s)
 
@@ -352,14 +347,6 @@ class DashboardState:
         if d and track is None:
             self.ignored["unknown drone"] += 1
             return
-        detail = f": {msg.detail}" if msg.detail else ""
-        texts = {EventKind.STARTED: f"world started{detail}",
-                 EventKind.STOPPED: f"world stopped{detail}",
-                 EventKind.COLLISION: f"{d} collision{detail}",
-                 EventKind.AGENT_SILENT: f"{d} agent silent{detail}",
-                 EventKind.AGENT_BACK: f"{d} agent back{detail}",
-                 EventKind.FAILSAFE: f"{d} failsafe{detail}",
-                 EventKind.FAILSAFE_LANDED: f"{d} failsafe landed{detail}"}
         if track is not None and kind in (EventKind.AGENT_SILENT, EventKind.AGENT_BACK):
             track.silent = kind == EventKind.AGENT_SILENT
             if kind == EventKind.AGENT_BACK:
@@ -370,7 +357,7 @@ class DashboardState:
             self.world_stopped = True
             if self.finished_wall_s is None:
                 self.finished_wall_s = wall_s
-        self._log(msg.sim_time, kind, texts.get(EventKind(kind), f"{kind}{detail}"))
+        self._log(msg.sim_time, kind, world_event_text(kind, d, msg.detail))
         self._advance(msg.sim_time, wall_s)
 
     def _on_map_update(self, msg: MapUpdate, wall_s: float) -> None:
