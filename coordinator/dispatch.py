@@ -36,18 +36,13 @@ from common.messages import (
     Task,
     TaskKind,
 )
+from coordinator import losses
 from coordinator.allocation import allocate
 from coordinator.balanced import balanced_tours
 from coordinator.coverage import Coverage
 from coordinator.degradation import (
-    BY_TOKEN,
-    RESCUE,
-    SCOUT,
-    SILENT,
     TOKEN_WITHDRAWN,
     Degradation,
-    Loss,
-    RoleChange,
 )
 from coordinator.rescue import Person, PersonStatus, merge_report, next_person
 from coordinator.tracks import Track
@@ -207,8 +202,8 @@ class Dispatcher:
         to the nearest waiting person; one done with its person and with nobody waiting goes
         home, a scout standing in for a lost one scans again. With persons waiting and every
         rescue drone lost, the scout nearest to one stands in."""
-        if self._needs_stand_in():
-            self._take_over(t)
+        if losses.needs_stand_in(self):
+            losses.take_over(self, t)
         for track in list(self.rescuers.values()):
             if track.lost or (track.kind is TaskKind.RESCUE and not track.finished):
                 continue  # gone, or on its way to a person
@@ -224,7 +219,7 @@ class Dispatcher:
                             f"{track.drone_id} to person {person.id}; order so far "
                             f"{self.rescue_order} (nearest waiting first)")
             elif track.drone_id not in self.cfg.rescuer_ids:
-                self._back_to_scouting(track, t)
+                losses.back_to_scouting(self, track, t)
             elif track.kind is TaskKind.RESCUE:
                 track.at = track.home
                 self._send(track, TaskKind.RETURN, t, waypoints=np.array([track.home]))
@@ -237,145 +232,22 @@ class Dispatcher:
         return self.tracks.get(drone) or self.rescuers.get(drone)
 
     def drone_lost(self, drone: str, t: float, reason: str = TOKEN_WITHDRAWN) -> None:
-        """A drone's agent is gone (``reason``, in words). A scout's cells left are split anew
-        among the others; a rescue drone's person waits again and, with no rescue drone left,
-        the scout nearest to it stands in (its own cells split among the other scouts). A
-        drone lost for its silence may answer again: with every scout lost the mission waits
-        for one (until the time limit) unless none was merely silent."""
-        track = self.track(drone)
-        if track is None or self.phase.final:
-            return
-        if track.lost:  # a stalled one whose token went too: it will not answer again
-            if reason in BY_TOKEN and drone in self.silent:
-                self.silent.discard(drone)
-                self._changes += 1
-                self._abort_if_no_scout_left()
-            return
-        if reason == SILENT:
-            self.silent.add(drone)
-        if drone in self.rescuers:
-            self._rescuer_lost(drone, t, reason)
-            return
-        left = track.remaining
-        self._changes += 1
-        track.lost, track.kind, track.tour, track.progress = True, None, [], 0
-        loss = Loss(drone, SCOUT, float(t), reason, len(left))
-        self.degradation.losses.append(loss)
-        if self.phase is MissionPhase.SCANNING:
-            loss.resplit = self._resplit(t, left)
-        split = ", ".join(f"{d} {n}" for d, n in loss.resplit.items()) or "none"
-        self._event(t, MissionEventKind.DRONE_LOST, drone,
-                    detail=f"scout {drone} lost ({reason}) with {len(left)} cells left; "
-                    f"re-split: {split}"[:1000])
-        self._after_progress(t)
+        """A drone's agent is gone, for ``reason`` (``coordinator.losses.drone_lost``)."""
+        losses.drone_lost(self, drone, t, reason)
 
     def drone_back(self, drone: str, t: float) -> None:
-        """A drone counted lost answers again: it rejoins at once, with a new assignment
-        (statuses about its old one change nothing): a scout in a re-split of the cells left
-        (home if none come its way), a rescue drone to the next person waiting (a scout that
-        stood in for one scans again when nobody needs it)."""
-        track = self.track(drone)
-        if track is None or not track.lost or self.phase.final:
-            return
-        track.lost = False
-        self.silent.discard(drone)
-        self._changes += 1
-        loss = self.degradation.open_loss(drone)
-        if loss is not None:
-            loss.rejoined_at_s = float(t)
-        log.info("%s is back: given work anew", drone)
-        if drone in self.rescuers:
-            self._serve(t)  # a stand-in nobody needs goes back to scanning in there
-        elif self.phase is MissionPhase.SCANNING:
-            self._resplit(t, [])
-        if track.kind is None and not track.lost:  # nothing for it: home
-            track.at = track.home
-            self._send(track, TaskKind.RETURN, t, waypoints=np.array([track.home]))
-        self._after_progress(t)
+        """A drone counted lost answers again (``coordinator.losses.drone_back``)."""
+        losses.drone_back(self, drone, t)
 
     def token_back(self, drone: str, t: float) -> None:
-        """The liveliness token of ``drone`` is up: if it was counted lost for its token's
-        absence, it is back (one lost for its silence comes back when the world hears it)."""
-        loss = self.degradation.open_loss(drone)
-        track = self.track(drone)
-        if loss is not None and loss.reason in BY_TOKEN and track is not None and track.lost:
-            self.drone_back(drone, t)
+        """The token of ``drone`` is up again (``coordinator.losses.token_back``)."""
+        losses.token_back(self, drone, t)
 
     def note_invalid_presence(self, total: int) -> None:
         """``total`` liveliness tokens of no identity of the mission were ignored so far."""
         if total != self.degradation.invalid_presence:
             self.degradation.invalid_presence = total
             self._changes += 1
-
-    def _rescuer_lost(self, drone: str, t: float, reason: str) -> None:
-        track = self.rescuers[drone]
-        if track.lost or self.phase.final:
-            return
-        self._changes += 1
-        person, track.person = track.person, None
-        track.lost, track.kind = True, None
-        if person is not None and person.status is PersonStatus.DISPATCHED:
-            person.status, person.rescuer, person.dispatched_at = PersonStatus.FOUND, "", None
-        loss = Loss(drone, RESCUE, float(t), reason, 0)
-        self.degradation.losses.append(loss)
-        taker = ""
-        if self._needs_stand_in():
-            taker, loss.resplit = self._take_over(t)
-        self._event(t, MissionEventKind.DRONE_LOST, drone, person,
-                    f"rescue drone {drone} lost ({reason})"
-                    + (f" on its way to person {person.id}" if person else "")
-                    + (f"; scout {taker} stands in" if taker else ""))
-        self._serve(t)
-        self._after_progress(t)
-
-    def _needs_stand_in(self) -> bool:
-        """Persons wait, every rescue drone is lost and a scout is not."""
-        return (bool(self.rescuers) and all(r.lost for r in self.rescuers.values())
-                and self._waiting() and any(not tr.lost for tr in self.tracks.values()))
-
-    def _take_over(self, t: float) -> tuple[str, dict[str, int]]:
-        """The scout nearest to a waiting person becomes a rescue drone in place of the one
-        lost last; its cells left are split among the other scouts. Returns the scout and
-        the re-split (cells per scout; empty if none was made)."""
-        def gap(tr: Track) -> float:
-            here = self._position(tr)
-            person = next_person(self.persons, here)
-            return (float(np.hypot(*(person.position[:2] - np.asarray(here))))
-                    if person is not None else float("inf"))
-
-        pick = min((tr for tr in self.tracks.values() if not tr.lost), key=gap)
-        lost = self.degradation.last_lost(RESCUE) or next(
-            r for r, tr in self.rescuers.items() if tr.lost)
-        left = pick.remaining
-        pick.at = self._position(pick)
-        pick.kind, pick.tour, pick.progress = None, [], 0
-        del self.tracks[pick.drone_id]
-        self.rescuers[pick.drone_id] = pick
-        self.taken_over[lost] = pick.drone_id
-        self.degradation.role_changes.append(
-            RoleChange(pick.drone_id, SCOUT, RESCUE, float(t), lost))
-        self._changes += 1
-        log.info("scout %s takes the rescue over from %s", pick.drone_id, lost)
-        split = self._resplit(t, left) if self.phase is MissionPhase.SCANNING else {}
-        return pick.drone_id, split
-
-    def _back_to_scouting(self, track: Track, t: float) -> None:
-        """A scout that stood in for a lost rescue drone, with nobody waiting for it, scans
-        again: in a re-split of the cells left (home if none come its way)."""
-        drone = track.drone_id
-        del self.rescuers[drone]
-        self.tracks[drone] = track
-        track.kind, track.tour, track.progress, track.person = None, [], 0, None
-        change = self.degradation.open_change(drone)
-        if change is not None:
-            change.back_at_s = float(t)
-        self._changes += 1
-        log.info("%s is a scout again", drone)
-        if self.phase is MissionPhase.SCANNING:
-            self._resplit(t, [])
-        if track.kind is None:
-            track.at = track.home
-            self._send(track, TaskKind.RETURN, t, waypoints=np.array([track.home]))
 
     def _position(self, track: Track) -> tuple[float, float]:
         """Where a scout is, as far as the coordinator knows: its last cell passed."""
