@@ -177,6 +177,7 @@ class PlanningConfig:
     waypoint_spacing_m: float = _num(0.25, 0.01, 10.0)
     goal_shift_m: float = _num(1.5, 0.0, 50.0)  # a blocked goal moves to free ground this near
     max_attempts: int = _num(5, 1, 1000)  # failed replans before a goal is unreachable
+    seed: int = _num(-1, -1, 2**32 - 1)  # of the planners' streams alone (-1: the mission's)
 
 
 ALLOCATORS = ("balanced", "bfs")

@@ -15,7 +15,8 @@ from common.keys import Keys
 from common.layout import launch_positions
 from common.messages import WORLD
 from common.process import EXIT_OK, EXIT_USAGE
-from world.forest import mission_forest, mission_rngs
+from common.seeds import sensor_rng
+from world.forest import mission_forest
 from world.node import WorldNode
 from world.perception import Perception
 from world.physics import Physics
@@ -24,14 +25,14 @@ from world.physics import Physics
 def run(cfg: MissionConfig, bus_cfg: BusConfig, stop: threading.Event, gui: bool = False,
         run_dir: Path | None = None, clock: Clock = WALL_CLOCK) -> int:
     forest = mission_forest(cfg)
-    sensor_rng = mission_rngs(cfg.seed)[1]
     if run_dir is not None:
         run_dir.mkdir(parents=True, exist_ok=True)
         forest.write(run_dir / "ground_truth.json")  # for the evaluation; nobody else reads it
     with (Bus(bus_cfg, Keys(cfg.name), WORLD) as bus,
           Physics(cfg.drone, cfg.sim.physics_hz, launch_positions(cfg), gui=gui) as physics):
         physics.add_forest(forest.trees, forest.tree_height_m, forest.persons)
-        perception = Perception(cfg, physics, forest, list(cfg.all_drone_ids), sensor_rng)
+        ids = list(cfg.all_drone_ids)
+        perception = Perception(cfg, physics, forest, ids, {d: sensor_rng(cfg, d) for d in ids})
         WorldNode(cfg, bus, physics, cfg.all_drone_ids, perception, run_dir,
                   clock=clock).run(stop)
     return EXIT_OK

@@ -3,8 +3,9 @@
 ``generate_forest(cfg, base_xy, rng)`` places trunks uniformly at random in the area, keeping
 ``min_spacing_m`` of free gap between trunk surfaces and the launch area around the base clear,
 then places persons on free ground with ``person_clearance_m`` from every trunk surface and
-``person_spacing_m`` from each other. Only the
-world process knows the result; it writes it to the run directory for evaluation afterwards.
+``person_spacing_m`` from each other. ``mission_forest(cfg)`` is the mission's, from its forest
+stream (``common.seeds``). Only the world process knows the result; it writes it to the run
+directory for evaluation afterwards.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ import numpy as np
 from common.config import ConfigError, ForestConfig, MissionConfig
 from common.files import write_json
 from common.layout import BASE_XY
+from common.seeds import FOREST, SENSORS, forest_rng, stream
 
 MAX_TRIES_PER_ITEM = 500
 RING_RADIUS_M = 2.0  # the ring of trunks around an enclosed person: its radius ...
@@ -131,11 +133,12 @@ def generate_forest(cfg: ForestConfig, base_xy: tuple[float, float],
 
 
 def mission_rngs(seed: int) -> tuple[np.random.Generator, np.random.Generator]:
-    """The world's two random streams of a mission: the forest's and the sensors'."""
-    forest_rng, sensor_rng = np.random.default_rng(seed).spawn(2)
-    return forest_rng, sensor_rng
+    """Kept for ``scripts/bench_lockstep_cpu.py`` only: the world's two streams from before the
+    split, the forest's and one that ``Perception`` splits per drone. The mission's streams are
+    ``common.seeds``'s."""
+    return stream(seed, FOREST), stream(seed, SENSORS)
 
 
 def mission_forest(cfg: MissionConfig) -> Forest:
     """The forest the world builds for ``cfg`` (the same one on every call)."""
-    return generate_forest(cfg.forest, BASE_XY, mission_rngs(cfg.seed)[0])
+    return generate_forest(cfg.forest, BASE_XY, forest_rng(cfg))

@@ -2,12 +2,15 @@
 sightings, collisions, clearance to trunks. Also the ground-truth record for the evaluation:
 the ground each detector saw (``world.coverage``), distances flown and trajectories.
 
-``Perception.frame(...)`` returns the messages to publish; it only reads the physics.
+``Perception.frame(...)`` returns the messages to publish; it only reads the physics. Each drone's
+sensor noise comes from its own stream (``common.seeds.sensor_rng``), so one drone's scans and
+sightings shift no other drone's noise.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -17,6 +20,7 @@ from scipy.spatial import cKDTree
 from common.config import MissionConfig
 from common.frames import yaw_of
 from common.messages import WORLD, LidarScan, PersonSighting
+from common.seeds import sensor_rng
 from world.coverage import RESOLUTION_M, GroundCoverage, detector_every, write_npz
 from world.forest import Forest
 from world.physics import PERSON_SIZE, BodyState, Physics
@@ -42,15 +46,24 @@ class DroneRecord:
 
 
 class Perception:
-    """Sensors and judges for the drones of ``physics`` in ``forest``."""
+    """Sensors and judges for the drones of ``physics`` in ``forest``. The sensor noise of each
+    drone comes from ``rngs[drone id]``; without ``rngs``, from the mission's streams
+    (``sensor_rng``); with one generator, from one child of it per drone (tests, benchmarks)."""
 
     def __init__(self, cfg: MissionConfig, physics: Physics, forest: Forest,
-                 drone_ids: list[str], rng: np.random.Generator) -> None:
+                 drone_ids: list[str],
+                 rngs: Mapping[str, np.random.Generator] | np.random.Generator | None = None
+                 ) -> None:
         self.cfg = cfg
         self.physics = physics
         self.forest = forest
         self.ids = drone_ids
-        self.rng = rng
+        if rngs is None:
+            self.rngs = [sensor_rng(cfg, d) for d in drone_ids]
+        elif isinstance(rngs, np.random.Generator):
+            self.rngs = rngs.spawn(len(drone_ids))
+        else:
+            self.rngs = [rngs[d] for d in drone_ids]
         sensors = cfg.sensors
         frame_hz = cfg.sim.frame_hz
         self.scan_every = max(1, round(frame_hz / sensors.lidar_hz))
@@ -78,7 +91,7 @@ class Perception:
             points = starts[hit] + (ends[hit] - starts[hit]) * fractions[hit, None]
             _, nearest = self._trees.query(points[:, :2])
             self.trunks_hit.update(np.atleast_1d(nearest).tolist())
-        ranges = lidar_ranges(fractions, self.cfg.sensors, self.rng)
+        ranges = lidar_ranges(fractions, self.cfg.sensors, self.rngs[i])
         self.records[self.ids[i]].scans += 1
         return LidarScan(WORLD, self.ids[i], frame, t, self.angle_min, self.angle_step,
                          self.cfg.sensors.lidar_range_m, ranges.tobytes())
@@ -97,7 +110,7 @@ class Perception:
         for k, body in zip(seen, bodies):
             if body == self.physics.person_bodies[k]:  # line of sight: the person comes first
                 offset = sighting_offset(pos, yaw, self.person_points[k], self.cfg.sensors,
-                                         self.rng)
+                                         self.rngs[i])
                 out.append(PersonSighting(WORLD, self.ids[i], frame, t, offset))
         self.records[self.ids[i]].sightings += len(out)
         return out
