@@ -155,14 +155,19 @@ def crashed(run_dir: Path) -> list[str]:
 
 def hostile_figures(run_dir: Path, report: dict) -> dict:
     """Obstacle reports the coordinator accepted beyond those the agents sent, drops counted,
-    hostile messages that reached the recorder (it hears every key: what the bus delivered)."""
+    hostile messages that reached the recorder (it hears every key: what the bus delivered).
+    The counts of wall-clock keys (heartbeats, map snapshots) are in ``timing.bus``."""
     coord = json.loads((run_dir / "coordinator_results.json").read_text())
     accepted = sum(coord["reports"].values())
+    buses = [report["bus"], report.get("timing", {}).get("bus", {})]
     sent = sum(n for per_key in report["bus"]["sent"].values() for k, n in per_key.items()
                if k.endswith("/obstacles"))
-    drops = sum(n for per in report["bus"]["dropped"].values() for n in per.values())
-    genuine = sum(n for per_key in report["bus"]["sent"].values() for n in per_key.values())
-    recorded = report["bus"].get("recorded", {}).get("messages", genuine)
+    drops = sum(n for bus in buses for per in bus.get("dropped", {}).values()
+                for n in per.values())
+    genuine = sum(n for bus in buses for per_key in bus.get("sent", {}).values()
+                  for n in per_key.values())
+    recorded = sum(bus.get("recorded", {}).get("messages", 0) for bus in buses) \
+        if "recorded" in report["bus"] else genuine
     return {"reports_accepted_beyond_sent": accepted - sent, "drops_counted": drops,
             "hostile_reaching_the_recorder": recorded - genuine}
 

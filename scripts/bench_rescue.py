@@ -47,7 +47,7 @@ def mission(seed: int, reuse: Path | None, fresh: bool = False) -> tuple[dict, P
     if found:
         run_dir = found[0]
         old = json.loads((run_dir / "report.json").read_text())
-        return evaluate_run(run_dir, old.get("wall_time_s")), run_dir
+        return evaluate_run(run_dir, (old.get("timing") or {}).get("wall_time_s")), run_dir
     run_dir = RUNS / f"s{seed}"
     subprocess.run(["rm", "-rf", str(run_dir)], check=True)
     subprocess.run([str(ROOT / "scripts" / "run_swarm.sh"), "--no-dashboard", "--seed",

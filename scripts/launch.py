@@ -40,7 +40,13 @@ from common.process import (
     EXIT_USAGE,
 )
 from common.supervisor import GRACE_S, Child, Supervisor, tail
-from scripts.mission import TARGET_SPACING_M, plan_children, watch, watch_mission
+from scripts.mission import (
+    TARGET_SPACING_M,
+    LauncherRecord,
+    plan_children,
+    watch,
+    watch_mission,
+)
 from world.forest import mission_forest
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -172,10 +178,12 @@ def preload_analysis(run_dir: Path, over: threading.Event) -> threading.Thread:
     return thread
 
 
-def stop_recorder(sup: Supervisor, recorder: Child) -> None:
+def stop_recorder(sup: Supervisor, recorder: Child, record: LauncherRecord | None = None
+                  ) -> None:
     """SIGTERM the recorder and give it ``RECORDER_DRAIN_S`` to write what it still holds and
     close the recording: on a loaded machine it lags behind the mission by seconds, and killed
-    after the supervisor's grace the recording would end without its summary."""
+    after the supervisor's grace the recording would end without its summary. A recorder
+    still writing then is stopped, and that goes into ``record`` (``launcher.json``)."""
     if recorder.proc is not None and recorder.proc.poll() is None:
         recorder.proc.send_signal(signal.SIGTERM)
         with contextlib.suppress(subprocess.TimeoutExpired):
@@ -183,6 +191,11 @@ def stop_recorder(sup: Supervisor, recorder: Child) -> None:
         if recorder.proc.poll() is None:
             print(f"launcher: the recorder did not finish writing in {RECORDER_DRAIN_S:g} s; "
                   "stopping it", file=sys.stderr)
+            sup.stop(recorder)
+            if record is not None:
+                record.add(recorder, "stopped", f"it had not finished writing "
+                                                f"{RECORDER_DRAIN_S:g} s after the mission",
+                           recorder.poll())
     sup.stop(recorder)
 
 
@@ -210,14 +223,15 @@ def run(args: argparse.Namespace, cfg: MissionConfig, sup: Supervisor) -> int:
                 return EXIT_FAILED
         print("launcher: started " + ", ".join(f"{c.name} ({c.proc.pid})" for c in children
                                                if c.proc), flush=True)
+        record = LauncherRecord(sup.run_dir)  # launcher.json: what the launcher had to do
         code = (watch(children) if args.goto
-                else watch_mission(sup, children, echo=args.no_dashboard))
+                else watch_mission(sup, children, echo=args.no_dashboard, record=record))
         for child in children:
             if child.role == "dashboard":
                 sup.stop(child, GRACE_S)  # it ends by itself once it saw the end
         for child in children:
             if child.role == "recorder":
-                stop_recorder(sup, child)
+                stop_recorder(sup, child, record)
     except KeyboardInterrupt:
         print(f"launcher: {signal.Signals(interrupted[0]).name if interrupted else 'interrupt'}"
               "; stopping every process", file=sys.stderr)

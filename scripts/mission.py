@@ -171,7 +171,7 @@ class Progress:
 
 
 def watch_mission(sup: Supervisor, children: list[Child], echo: bool = True,
-                  voice: Voice | None = None) -> int:
+                  voice: Voice | None = None, record: LauncherRecord | None = None) -> int:
     """Wait until every mission child (world, coordinator, agents) has exited; ``echo`` repeats
     the coordinator's progress lines. A coordinator that dies is restarted from its journal
     (while the world runs); a world, coordinator or router that fails stops the watch, named
@@ -179,10 +179,10 @@ def watch_mission(sup: Supervisor, children: list[Child], echo: bool = True,
     (the coordinator hands its cells to the others; the outcome decides the exit status), and
     so does a recorder (its recording stays readable up to its death) or a dashboard that
     stops. Each of these, and each child the launcher had to stop, goes into
-    ``launcher.json`` (``LauncherRecord``); the launcher's lines wait while the dashboard's
-    live view owns the terminal (``Voice``)."""
+    ``launcher.json`` (``record``, a new ``LauncherRecord`` if not given); the launcher's
+    lines wait while the dashboard's live view owns the terminal (``Voice``)."""
     voice = voice or Voice(children)
-    record = LauncherRecord(sup.run_dir)
+    record = record or LauncherRecord(sup.run_dir)
     try:
         return _watch_mission(sup, children, echo, voice, record)
     finally:

@@ -7,8 +7,10 @@ fewer messages than were sent.
 
 ``degradation`` gathers it from a run directory: the report's ``degradation`` section and one
 sentence per fact (the report's ``degraded``); ``verdict`` makes the plain verdict of the
-outcome and those facts (``complete`` or ``complete, degraded: ...``). Times are sim s unless
-named wall.
+outcome and those facts (``complete`` or ``complete, degraded: ...``). Times are sim s: the
+wall time of each launcher event goes to the report's ``timing`` (``launcher_times``), and
+``scripts.analysis.determinism`` takes up the bounds that fired (``bounds_fired``) and the
+launcher's events (``launcher_events``) as what made the run non-deterministic.
 """
 
 from __future__ import annotations
@@ -63,6 +65,45 @@ def world_bounds(events: Sequence[WorldEvent]) -> tuple[list[dict[str, Any]],
             if open_:
                 open_[-1]["landed_at_s"] = t
     return silences, failsafes
+
+
+def bounds_fired(world: Mapping[str, Any] | None, log: MissionLog | None
+                 ) -> tuple[list[dict[str, Any]], list[dict[str, Any]], int | None]:
+    """The world's wall-clock bound on agents' commands as the run tells it: each time it
+    fired and each failsafe it flew (``world_bounds`` of the recording's world events; none
+    without a recording) and the world's own count of firings (``world_results.json``'s
+    ``silences``; None when it has none)."""
+    silences, failsafes = world_bounds(log.world_events) if log is not None else ([], [])
+    counted = (world or {}).get("silences")
+    return silences, failsafes, counted if isinstance(counted, int) else None
+
+
+def bound_sentences(silences: Sequence[Mapping[str, Any]], counted: int | None,
+                    log: MissionLog | None) -> list[tuple[float | None, str]]:
+    """One (sim time, sentence) per firing of the world's bound (``bounds_fired``), and one
+    (None, sentence) for the firings the world counted beyond those the recording holds."""
+    bound_s = log.cfg.sim.cmd_timeout_s if log is not None else None
+    out: list[tuple[float | None, str]] = [(x.get("silent_at_s"), _silence(x, bound_s))
+                                           for x in silences]
+    if counted is not None and counted > len(silences):
+        out.append((None, f"the world's bound on an agent's commands fired {counted} times"
+                    + (f" ({len(silences)} in the recording)" if log is not None
+                       else " (no recording says when)")))
+    return out
+
+
+def launcher_events(run_dir: Path) -> list[dict[str, Any]]:
+    """``launcher.json``'s events as the launcher wrote them ([] without the file)."""
+    record = _json(run_dir / LAUNCHER_RECORD)
+    events = record.get("events", []) if isinstance(record, dict) else []
+    return [dict(e) for e in events if isinstance(e, dict)]
+
+
+def launcher_times(run_dir: Path) -> list[dict[str, Any]]:
+    """The wall time of each launcher event (``process``, ``what``, ``wall_s``: wall s since
+    the launcher's watch began), for the report's ``timing``."""
+    return [{"process": e.get("process"), "what": e.get("what"), "wall_s": e.get("wall_s")}
+            for e in launcher_events(run_dir)]
 
 
 def missing_counts(run_dir: Path, sent: Mapping[str, Any],
@@ -136,27 +177,19 @@ def degradation(run_dir: Path, coord: Mapping[str, Any] | None, world: Mapping[s
     """The report's ``degradation`` section of ``run_dir`` and its sentences (``degraded``).
     ``coord`` and ``world`` are the results files read (None: missing), ``log`` the recording
     read back (None: none), ``bus`` the report's ``bus`` section (its ``missing`` is filled
-    in here)."""
+    in here). The launcher's events go in without their wall time (``launcher_times``)."""
     record = (coord or {}).get("degradation") or {}
     losses = list(record.get("losses", []))
     changes = list(record.get("role_changes", []))
     invalid = int(record.get("invalid_presence", 0) or 0)
-    silences, failsafes = world_bounds(log.world_events) if log is not None else ([], [])
-    counted = (world or {}).get("silences")
-    launcher_file = _json(run_dir / LAUNCHER_RECORD)
-    launcher = list(launcher_file.get("events", [])) if isinstance(launcher_file, dict) else []
+    silences, failsafes, counted = bounds_fired(world, log)
+    launcher = [{k: v for k, v in e.items() if k != "wall_s"} for e in launcher_events(run_dir)]
     section: dict[str, Any] = {"losses": losses, "role_changes": changes,
                                "invalid_presence": invalid, "silences": silences,
-                               "failsafes": failsafes,
-                               "world_silences": counted if isinstance(counted, int) else None,
+                               "failsafes": failsafes, "world_silences": counted,
                                "launcher": launcher}
-    bound_s = log.cfg.sim.cmd_timeout_s if log is not None else None
     reasons = [_loss(x) for x in losses] + [_role_change(x) for x in changes]
-    reasons += [_silence(x, bound_s) for x in silences]
-    if isinstance(counted, int) and counted > len(silences):
-        reasons.append(f"the world's bound on an agent's commands fired {counted} times"
-                       + (f" ({len(silences)} in the recording)" if log is not None
-                          else " (no recording says when)"))
+    reasons += [why for _, why in bound_sentences(silences, counted, log)]
     reasons += [_failsafe(x) for x in failsafes]
     if invalid:
         reasons.append(f"{_count(invalid, 'liveliness token', 'liveliness tokens')} of no "

@@ -3,7 +3,14 @@
 Reads only files of the run directory: ``ground_truth.json`` and ``world_results.json`` (written
 by the world), ``map.npz`` and ``coordinator_results.json`` (written by the coordinator); for
 what degraded the mission also ``launcher.json``, ``processes.json`` and the recording
-(``scripts.analysis.degradation``).
+(``scripts.analysis.degradation``), and for what made it non-deterministic the same files
+(``scripts.analysis.determinism``).
+
+Everything of the report outside its ``timing`` section is a function of the simulated mission
+only; what is measured in wall-clock or CPU time, or depends on scheduling, is in ``timing``
+(``timing_figures``): the wall time and real-time factor, the CPU time of planning and of map
+merges, the messages on wall-clock keys (``determinism.wall_clock_key``) and the wall time of
+the launcher's events.
 """
 
 from __future__ import annotations
@@ -16,7 +23,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from common.grid import Cell, GridGeometry
-from scripts.analysis.degradation import degradation, verdict
+from scripts.analysis.degradation import degradation, launcher_times, verdict
+from scripts.analysis.determinism import wall_clock_key, with_determinism
 from scripts.analysis.optimal import shortest_path
 
 PRECISION_CELLS = 2  # an occupied cell this many cells from a trunk's skin still counts
@@ -92,8 +100,9 @@ def coverage_of(seen_by: np.ndarray, free: np.ndarray, res: float, cell_m: float
             "overlap_area_m2": round(float(((counts > 1) & wanted).sum()) * area, 2)}
 
 
-def planning_figures(run_dir: Path) -> dict:
-    """Planning calls and their CPU times over every agent of the run."""
+def planning_figures(run_dir: Path) -> tuple[dict, dict]:
+    """Planning over every agent of the run: calls, legs, replans, waypoints given up; and
+    apart, for ``timing``, the median and 95th percentile of the calls' CPU times [ms]."""
     ms: list[float] = []
     legs = replans = skipped = 0
     for path in sorted(run_dir.glob("agent_*.json")):
@@ -102,9 +111,9 @@ def planning_figures(run_dir: Path) -> dict:
         legs += agent["legs"]
         replans += agent["replans"]
         skipped += agent["skipped"]
-    return {"calls": len(ms), "legs": legs, "replans": replans, "unreachable": skipped,
-            "median_ms": round(float(np.median(ms)), 3) if ms else None,
-            "p95_ms": round(float(np.percentile(ms, 95)), 3) if ms else None}
+    cpu = {"median_ms": round(float(np.median(ms)), 3) if ms else None,
+           "p95_ms": round(float(np.percentile(ms, 95)), 3) if ms else None}
+    return {"calls": len(ms), "legs": legs, "replans": replans, "unreachable": skipped}, cpu
 
 
 MATCH_M = 1.5  # a person found this near a true one is that one
@@ -199,8 +208,6 @@ def evaluate_run(run_dir: Path, wall_s: float | None = None) -> dict:
     if mission:
         report.update(outcome=mission["outcome"], reason=mission["reason"])
     report.update(sim_time_s=round(sim_s, 3))
-    if wall_s is not None:
-        report.update(wall_time_s=round(wall_s, 2), real_time_factor=round(sim_s / wall_s, 2))
     drones = {}
     for d, v in world["drones"].items():
         drones[d] = {"id": d, "role": "rescue" if d in mission.get("rescuers", {}) else "scout",
@@ -231,13 +238,35 @@ def evaluate_run(run_dir: Path, wall_s: float | None = None) -> dict:
             {d: tracks[d] for d in tracks.files}, mission.get("inflation_m", 0.25),
             mission.get("rescue_arrive_m", 0.5))
         report["rescue_order"] = mission.get("rescue_order", [])
+    planning, planning_cpu = planning_figures(run_dir)
+    bus, bus_timing = bus_figures(run_dir, world, coord)
     report.update(
         collisions=sum(len(d["collisions"]) for d in world["drones"].values()),
         drones=list(drones.values()),
         map=map_quality(geometry, saved["states"], trees, np.asarray(world["trunks_hit"], int)),
-        planning=planning_figures(run_dir),
-        bus=bus_figures(run_dir, world, coord))
-    return with_degradation(report, run_dir, coord, world)
+        planning=planning, bus=bus)
+    out = with_determinism(with_degradation(report, run_dir, coord, world), run_dir)
+    out["timing"] = timing_figures(run_dir, sim_s, wall_s, planning_cpu, coord, bus_timing)
+    return out
+
+
+def timing_figures(run_dir: Path, sim_s: float, wall_s: float | None, planning_cpu: dict,
+                   coord: dict, bus: dict) -> dict:
+    """The report's ``timing``: what differs between two runs of one mission as the machine
+    and its load make it. ``wall_time_s`` (the launcher's, start-up included; absent when not
+    known) and ``real_time_factor`` (sim over wall), ``planning`` (``planning_figures``' CPU
+    times), ``merge_ms_median`` (the coordinator's CPU time of one obstacle report merged),
+    ``bus`` (``bus_figures``' messages on wall-clock keys) and ``launcher`` (the wall time of
+    each launcher event, ``degradation.launcher_times``)."""
+    out: dict = {}
+    if wall_s is not None:
+        out.update(wall_time_s=round(wall_s, 2), real_time_factor=round(sim_s / wall_s, 2))
+    merge = coord.get("merge_ms_median")  # NaN: no report merged
+    merge_ms = round(float(merge), 3) if isinstance(merge, int | float) \
+        and math.isfinite(merge) else None
+    out.update(planning=planning_cpu, merge_ms_median=merge_ms, bus=bus,
+               launcher=launcher_times(run_dir))
+    return out
 
 
 def with_degradation(report: dict, run_dir: Path, coord: dict | None, world: dict | None
@@ -264,16 +293,30 @@ def with_degradation(report: dict, run_dir: Path, coord: dict | None, world: dic
     return out
 
 
-def bus_figures(run_dir: Path, world: dict, coord: dict) -> dict:
+def _split(per_key: dict) -> tuple[dict, dict]:
+    """Counts per key: those of the mission's keys, and those of wall-clock keys."""
+    mission = {k: n for k, n in per_key.items() if not wall_clock_key(k)}
+    return mission, {k: n for k, n in per_key.items() if wall_clock_key(k)}
+
+
+def bus_figures(run_dir: Path, world: dict, coord: dict) -> tuple[dict, dict]:
     """Per process the messages it dropped (per subscription) and sent (per key), and what
-    the recorder wrote (per key; absent without a recording)."""
+    the recorder wrote (per key; absent without a recording): the mission's keys for the
+    report's ``bus``, and apart, for ``timing.bus``, the wall-clock keys
+    (``determinism.wall_clock_key``: heartbeats, the map snapshot queryable)."""
     results = {"coordinator": coord, "world": world,
                **{p.stem: json.loads(p.read_text()) for p in sorted(run_dir.glob("agent_*.json"))}}
-    out = {"dropped": {k: v.get("bus_dropped", {}) for k, v in results.items()},
-           "sent": {k: v.get("bus_sent", {}) for k, v in results.items()}}
+    out: dict = {"dropped": {}, "sent": {}}
+    timing: dict = {"dropped": {}, "sent": {}}
+    for name, v in results.items():
+        for field in ("dropped", "sent"):
+            out[field][name], timing[field][name] = _split(v.get(f"bus_{field}", {}))
     recorder = run_dir / "recorder_results.json"
     if recorder.exists():
         rec = json.loads(recorder.read_text())
-        out["recorded"] = {"file": "recording.mcap", "messages": rec["messages"],
-                           "per_key": rec["per_key"]}
-    return out
+        per_key, wall_keys = _split(rec["per_key"])
+        beyond = sum(wall_keys.values())
+        out["recorded"] = {"file": "recording.mcap", "messages": rec["messages"] - beyond,
+                           "per_key": per_key}
+        timing["recorded"] = {"messages": beyond, "per_key": wall_keys}
+    return out, timing

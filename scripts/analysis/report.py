@@ -3,7 +3,8 @@
 The launcher writes them when a mission ends (``write_report``, then
 ``write_figures_and_summary``; ``write_aborted_report`` for one cut short). Run by itself on a
 finished run directory it writes them again from the files there, keeping the wall time of
-the ``report.json`` it replaces (the launcher's report of a mission cut short stays one):
+the ``report.json`` it replaces (its ``timing``'s ``TIMING``; the launcher's report of a
+mission cut short stays one):
 
     python -m scripts.analysis.report RUN_DIR
 
@@ -23,7 +24,8 @@ from common.messages import MissionPhase
 from common.process import EXIT_FAILED, EXIT_OK, EXIT_USAGE
 from coordinator.recorder import RECORDING
 from coordinator.recording import read_recording
-from scripts.analysis.degradation import degradation, verdict
+from scripts.analysis.degradation import degradation, launcher_times, verdict
+from scripts.analysis.determinism import with_determinism
 from scripts.analysis.evaluation import evaluate_run
 from scripts.analysis.figures import write_figures
 from scripts.analysis.mission_log import read_log
@@ -31,14 +33,16 @@ from scripts.analysis.summary import write_summary
 
 REPORT = "report.json"
 NEEDED = ("ground_truth.json", "world_results.json", "coordinator_results.json", "map.npz")
-TIMING = ("wall_time_s", "real_time_factor")  # what the run directory's files do not hold
+TIMING = ("wall_time_s", "real_time_factor")  # of ``timing``: what the run's files do not hold
 
 
 def write_aborted_report(run_dir: Path, reason: str, wall_s: float,
                          who: str = "launcher") -> dict[str, Any]:
     """``report.json`` of a mission cut short: the outcome, why, what degraded it before
-    (``scripts.analysis.degradation``) and how far it got as the recording shows it (the
-    world's ground truth files may be missing)."""
+    (``scripts.analysis.degradation``), what made it non-deterministic
+    (``scripts.analysis.determinism``), how far it got as the recording shows it (the
+    world's ground truth files may be missing) and ``timing``: the wall time ``wall_s`` and
+    that of the launcher's events."""
     report: dict[str, Any] = {"outcome": MissionPhase.ABORTED.value, "reason": reason}
     recording = run_dir / RECORDING
     log = None
@@ -49,8 +53,8 @@ def write_aborted_report(run_dir: Path, reason: str, wall_s: float,
             log = None
     section, reasons = degradation(run_dir, _results(run_dir / "coordinator_results.json"),
                                    _results(run_dir / "world_results.json"), log)
-    report.update(verdict=verdict(report["outcome"], reasons, section), degraded=reasons,
-                  wall_time_s=round(wall_s, 2))
+    report.update(verdict=verdict(report["outcome"], reasons, section), degraded=reasons)
+    report = with_determinism(report, run_dir)
     if log is not None:
         if log.status is not None:
             st = log.status
@@ -62,6 +66,7 @@ def write_aborted_report(run_dir: Path, reason: str, wall_s: float,
         report["events"] = [{"sim_time_s": round(e.sim_time, 3), "kind": e.kind,
                              "drone": e.drone_id, "detail": e.detail} for e in log.events]
     report["degradation"] = section
+    report["timing"] = {"wall_time_s": round(wall_s, 2), "launcher": launcher_times(run_dir)}
     write_json(run_dir / REPORT, report)
     print(f"{who}: mission aborted: {reason}; report in {run_dir / REPORT}",
           file=sys.stderr, flush=True)
@@ -102,16 +107,17 @@ def warn_degraded(report: dict[str, Any], who: str = "launcher") -> None:
 def write_report(run_dir: Path, wall_s: float | None, who: str = "launcher",
                  timing: dict[str, Any] | None = None) -> dict[str, Any] | None:
     """Judge the run against the ground truth; write ``report.json`` (None, said on standard
-    error, when a file the evaluation needs is missing). ``timing`` replaces the report's
-    wall time and real-time factor by those of an earlier report of the same run."""
+    error, when a file the evaluation needs is missing). ``timing`` replaces the wall time
+    and real-time factor of the report's ``timing`` by those of an earlier report of the
+    same run."""
     try:
         report = evaluate_run(run_dir, wall_s)
     except FileNotFoundError as exc:
         print(f"{who}: no evaluation: {exc.filename} is missing", file=sys.stderr)
         return None
     for key, value in (timing or {}).items():
-        if key in report:
-            report[key] = value
+        if key in report["timing"]:
+            report["timing"][key] = value
     write_json(run_dir / REPORT, report)
     m = report["map"]
     line = (f"{who}: map recall {m['recall']:.3f}, precision {m['precision']:.3f}, "
@@ -122,8 +128,8 @@ def write_report(run_dir: Path, wall_s: float | None, who: str = "launcher",
         line += f", coverage {100 * c['area_fraction']:.1f} % of the reachable area " + (
             f"in {when} s sim" if when is not None else
             f"({c.get('cells_scanned')} of {c.get('cells_total')} cells scanned)")
-        if "real_time_factor" in report:
-            line += f" ({report['real_time_factor']:.1f}x real time)"
+        if "real_time_factor" in report["timing"]:
+            line += f" ({report['timing']['real_time_factor']:.1f}x real time)"
     print(f"{line}; report in {run_dir / REPORT}")
     return report
 
@@ -140,15 +146,17 @@ def _previous(run_dir: Path) -> dict[str, Any]:
 def rewrite(run_dir: Path) -> int:
     """Write the report, figures and summary of a finished run again; the exit status."""
     old = _previous(run_dir)
+    timing = old.get("timing")
+    times: dict[str, Any] = timing if isinstance(timing, dict) else {}
+    wall = times.get("wall_time_s")
+    wall_s = float(wall) if isinstance(wall, int | float) else None
     if old.get("outcome") == MissionPhase.ABORTED.value and "map" not in old:
         # the launcher's report of a mission cut short (a coordinator that ended the mission
         # aborted itself left every file: its report is made again in full)
-        write_aborted_report(run_dir, str(old.get("reason", "")),
-                             float(old.get("wall_time_s", 0.0)), who="report")
+        write_aborted_report(run_dir, str(old.get("reason", "")), wall_s or 0.0, who="report")
         return EXIT_OK
-    wall = old.get("wall_time_s")
-    report = write_report(run_dir, float(wall) if isinstance(wall, int | float) else None,
-                          who="report", timing={k: old[k] for k in TIMING if k in old})
+    report = write_report(run_dir, wall_s, who="report",
+                          timing={k: times[k] for k in TIMING if k in times})
     if report is None:
         return EXIT_FAILED
     write_figures_and_summary(run_dir, report, who="report")

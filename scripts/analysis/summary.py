@@ -68,12 +68,35 @@ def _fleet(report: Mapping) -> str:
                    " (no scan: a goto flight)")
 
 
+def _timing(report: Mapping) -> Mapping:
+    timing = report.get("timing")
+    return timing if isinstance(timing, Mapping) else {}
+
+
 def _time(report: Mapping) -> str:
     line = f"- Time: {_num(report.get('sim_time_s'), '.1f', ' s')} sim"
-    if report.get("wall_time_s") is not None:
-        line += (f" in {_num(report.get('wall_time_s'), '.1f', ' s')} wall "
-                 f"({_num(report.get('real_time_factor'), '.2f', 'x')} real time)")
+    timing = _timing(report)
+    if timing.get("wall_time_s") is not None:
+        line += (f" in {_num(timing.get('wall_time_s'), '.1f', ' s')} wall "
+                 f"({_num(timing.get('real_time_factor'), '.2f', 'x')} real time)")
     return line
+
+
+def _determinism(report: Mapping, shown: int = 3) -> list[str]:
+    """One line: deterministic, or not and the first ``shown`` events that made it so."""
+    if "deterministic" not in report:
+        return []
+    if report["deterministic"]:
+        return ["- Deterministic: yes (the same configuration and seed give the same report "
+                "apart from `timing`)"]
+    reasons = report.get("nondeterminism") or []
+    parts = [f"{x.get('process', '?')}"
+             + (f" at {_num(x.get('sim_time_s'), '.1f', ' s')}"
+                if x.get("sim_time_s") is not None else "") + f": {x.get('why', '?')}"
+             for x in reasons[:shown]]
+    if len(reasons) > shown:
+        parts.append(f"{len(reasons) - shown} more in report.json")
+    return ["- Deterministic: no" + (f": {'; '.join(parts)}" if parts else "")]
 
 
 def _coverage(report: Mapping) -> list[str]:
@@ -109,9 +132,10 @@ def _health(report: Mapping) -> list[str]:
                      f"occupied cells, {m.get('trunks_hit', NA)} trunks hit by a beam)")
     p = report.get("planning")
     if p:
+        cpu = _timing(report).get("planning") or {}
         lines.append(f"- Planning: {p.get('calls', NA)} RRT* calls (median "
-                     f"{_num(p.get('median_ms'), '.1f', ' ms')}, p95 "
-                     f"{_num(p.get('p95_ms'), '.1f', ' ms')} CPU), {p.get('legs', NA)} legs, "
+                     f"{_num(cpu.get('median_ms'), '.1f', ' ms')}, p95 "
+                     f"{_num(cpu.get('p95_ms'), '.1f', ' ms')} CPU), {p.get('legs', NA)} legs, "
                      f"{p.get('replans', NA)} replans, {p.get('unreachable', NA)} waypoints "
                      f"given up")
     bus = _bus(report.get("bus") or {})
@@ -202,10 +226,12 @@ def render_summary(report: Mapping, figures: Sequence[str] = (),
                    title: str = "Mission summary") -> str:
     """The summary's Markdown text: outcome and reason, the verdict, drones and allocator, sim
     and wall time, coverage against the lower bound, collisions, map quality, planning, bus
-    drops, what degraded the mission, persons with rescue paths against the optimum, the
-    drones, then ``figures`` (paths relative to the summary) as images."""
+    drops, whether the run is deterministic, what degraded the mission, persons with rescue
+    paths against the optimum, the drones, then ``figures`` (paths relative to the summary)
+    as images. Wall and CPU times come from the report's ``timing``."""
     lines = [f"# {title}", "", *_outcome(report), _fleet(report), _time(report),
-             *_coverage(report), *_health(report), *_degradation(report), *_persons(report),
+             *_coverage(report), *_health(report), *_determinism(report),
+             *_degradation(report), *_persons(report),
              *_drones(report), *_figures(figures)]
     return "\n".join(lines) + "\n"
 

@@ -44,12 +44,14 @@ def test_the_recording_holds_every_message_the_processes_sent(small_run) -> None
     assert recording.complete
     report = json.loads((run_dir / "report.json").read_text())
     sent: Counter[str] = Counter()
-    for per_key in report["bus"]["sent"].values():
-        sent.update(per_key)
+    for bus in (report["bus"], report["timing"]["bus"]):  # the mission's keys, wall-clock keys
+        for per_key in bus["sent"].values():
+            sent.update(per_key)
     recorded = recording.counts()
     assert sum(sent.values()) > 10_000
     assert recorded == sent
-    assert report["bus"]["recorded"]["messages"] == sum(recorded.values())
+    assert report["bus"]["recorded"]["messages"] + \
+        report["timing"]["bus"]["recorded"]["messages"] == sum(recorded.values())
     stamps = [m.sim_time_s for m in recording.messages]
     assert stamps == sorted(stamps) and 0 < stamps[-1] <= report["sim_time_s"] + 1e-6
 

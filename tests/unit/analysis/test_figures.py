@@ -138,7 +138,7 @@ def test_rescue_path_figure_is_a_png_with_and_without_a_rescue(tmp_path) -> None
 
 
 REPORT = {"outcome": "complete", "reason": "every reachable cell scanned, drones home",
-          "sim_time_s": 40.0, "wall_time_s": 10.0, "real_time_factor": 4.0,
+          "sim_time_s": 40.0,
           "allocator": "balanced",
           "coverage": {"area_fraction": 0.9876, "free_area_m2": 60.0, "seen_area_m2": 59.3,
                        "overlap_area_m2": 10.0, "cells_total": 16, "cells_scanned": 15,
@@ -156,9 +156,10 @@ REPORT = {"outcome": "complete", "reason": "every reachable cell scanned, drones
                      {"id": "r1", "role": "rescue", "distance_m": 12.0, "cells_scanned": None,
                       "collisions": 0, "min_clearance_m": 0.5}],
           "map": {"occupied_cells": 100, "trunks_hit": 3, "precision": 1.0, "recall": 1.0},
-          "planning": {"calls": 4, "legs": 9, "replans": 1, "unreachable": 0,
-                       "median_ms": 2.0, "p95_ms": 5.0},
-          "bus": {"dropped": {"coordinator": {"sar/x/drone/d1/person": 2}, "world": {}}}}
+          "planning": {"calls": 4, "legs": 9, "replans": 1, "unreachable": 0},
+          "bus": {"dropped": {"coordinator": {"sar/x/drone/d1/person": 2}, "world": {}}},
+          "timing": {"wall_time_s": 10.0, "real_time_factor": 4.0,
+                     "planning": {"median_ms": 2.0, "p95_ms": 5.0}}}
 
 
 def write_run_dir(run_dir: Path, scan: bool = True) -> None:
@@ -223,6 +224,9 @@ def test_summary_names_the_outcome_the_coverage_and_links_every_figure(tmp_path)
     assert "9.10 m" in text and "8.60 m" in text  # rescue flown and optimal
     assert "2 invalid messages dropped" in text
     assert "inside obstacles" in text
+    assert "- Time: 40.0 s sim in 10.0 s wall (4.00x real time)" in text  # from ``timing``
+    assert "(median 2.0 ms, p95 5.0 ms CPU)" in text
+    assert "Deterministic" not in text  # a report from before the field says nothing of it
 
 
 def test_summary_of_a_sparse_report_does_not_fail() -> None:

@@ -36,7 +36,22 @@ SENT = {"coordinator": {"k/task": 7}, "world": {"k/state": 40}, "agent_d1": {"k/
         "agent_d2": {"k/obs": 4}, "agent_r1": {}}
 DROPPED = {"coordinator": {"k/person": 2}, "world": {}, "agent_d1": {}, "agent_d2": {"k/map": 1},
            "agent_r1": {}}
-PER_KEY = {"k/state": 60, "k/task": 40}
+PER_KEY = {"k/obs": 7, "k/state": 40, "k/task": 7}  # every message sent, recorded
+# on wall-clock keys, in the results files beside the counts above: heartbeats and the map
+# snapshot queryable (they go to ``timing.bus``, never to ``bus``)
+BEAT, SNAPSHOT = "sar/deg/beat/world", "sar/deg/map"
+SENT_WALL = {"coordinator": {"sar/deg/beat/coordinator": 30, SNAPSHOT: 2},
+             "world": {BEAT: 31}, "agent_d1": {"sar/deg/beat/d1": 29}, "agent_d2": {},
+             "agent_r1": {}}
+DROPPED_WALL = {"coordinator": {"sar/deg/beat/*": 1}, "world": {}, "agent_d1": {},
+                "agent_d2": {SNAPSHOT: 1}, "agent_r1": {}}
+PER_KEY_WALL = {BEAT: 20, "sar/deg/beat/d1": 5}
+
+
+def counts(name: str, field: str) -> dict[str, int]:
+    """What process ``name``'s results file holds as ``bus_<field>``: both kinds of key."""
+    mission, wall = {"sent": (SENT, SENT_WALL), "dropped": (DROPPED, DROPPED_WALL)}[field]
+    return {**mission[name], **wall[name]}
 
 
 def r1_track() -> np.ndarray:
@@ -69,7 +84,7 @@ def write_run(run_dir: Path) -> None:
                       "position": [0.5, 3.5, 0.0]},
                      {"drone": "r1", "dropped_at_s": 11.2, "landed_at_s": 12.0,
                       "position": [3.5, 3.2, 0.0]}],
-        "bus_dropped": DROPPED["world"], "bus_sent": SENT["world"]}))
+        "bus_dropped": counts("world", "dropped"), "bus_sent": counts("world", "sent")}))
     mission = {"outcome": "complete", "reason": "every cell scanned", "allocator": "balanced",
                "cell_m": 2.0, "speed_mps": 1.0, "cells_total": 4, "cells_scanned": 3,
                "cells_unreachable": 1, "unreachable": {"[1, 0]": "inside obstacles"},
@@ -77,8 +92,8 @@ def write_run(run_dir: Path) -> None:
                "drones": {"d1": {"cells_scanned": 2}, "d2": {"cells_scanned": 1}},
                "rescuers": {"r1": {}}, "persons": FOUND, "rescue_order": [1]}
     (run_dir / "coordinator_results.json").write_text(json.dumps(
-        {"mission": mission, "bus_dropped": DROPPED["coordinator"],
-         "bus_sent": SENT["coordinator"]}))
+        {"mission": mission, "bus_dropped": counts("coordinator", "dropped"),
+         "bus_sent": counts("coordinator", "sent"), "merge_ms_median": 0.41234}))
     free = np.ones((4, 4), bool)
     free[1, 1] = False  # the ground point (1.5, 1.5) is inside trunk 0
     seen_by = np.array([[1, 1, 0, 0],  # bit 0: d1, bit 1: d2; rows y = 0.5 .. 3.5 m
@@ -94,10 +109,11 @@ def write_run(run_dir: Path) -> None:
                      "rescues": [{"target": [0.6, 2.5], "planned_m": 9.9},  # another's
                                  {"target": [3.4, 3.5], "planned_m": 3.05}]}}
     for d, agent in agents.items():
-        agent.update(bus_dropped=DROPPED[f"agent_{d}"], bus_sent=SENT[f"agent_{d}"])
+        agent.update(bus_dropped=counts(f"agent_{d}", "dropped"),
+                     bus_sent=counts(f"agent_{d}", "sent"))
         (run_dir / f"agent_{d}.json").write_text(json.dumps(agent))
     (run_dir / "recorder_results.json").write_text(json.dumps(
-        {"messages": 100, "per_key": PER_KEY}))
+        {"messages": 79, "per_key": {**PER_KEY, **PER_KEY_WALL}}))
 
 
 # Worked out by hand:
@@ -115,13 +131,22 @@ def write_run(run_dir: Path) -> None:
 #   sqrt(2.9^2 + 0.1^2) m (the nearest inflated trunk is 2 m off it); the package dropped after
 #   the delivery landed sqrt(0.1^2 + 0.2^2) m from the person; the plan is the one aimed there.
 # - planning: 5 calls; median of 1, 2, 3, 4, 10 ms is 3; p95 interpolates 4 + 0.8 * 6 = 8.8.
+# - bus: the recording's 79 messages are the 7 + 40 + 3 + 4 = 54 sent on the mission's keys
+#   and 25 heartbeats.
 FLOWN = 2 * math.sqrt(1.25) + 0.38 + math.sqrt(0.52 ** 2 + 0.1 ** 2)
 OPTIMAL = math.sqrt(2.9 ** 2 + 0.1 ** 2)
 NOTHING_DEGRADED = {"losses": [], "role_changes": [], "invalid_presence": 0, "silences": [],
                     "failsafes": [], "world_silences": None, "launcher": []}
+TIMING: dict[str, Any] = {
+    "wall_time_s": 8.0, "real_time_factor": 2.5,
+    "planning": {"median_ms": 3.0, "p95_ms": 8.8}, "merge_ms_median": 0.412,
+    "bus": {"dropped": DROPPED_WALL, "sent": SENT_WALL,
+            "recorded": {"messages": 25, "per_key": PER_KEY_WALL}},
+    "launcher": []}
 EXPECTED: dict[str, Any] = {
     "outcome": "complete", "reason": "every cell scanned", "verdict": "complete", "degraded": [],
-    "sim_time_s": 20.0, "wall_time_s": 8.0, "real_time_factor": 2.5,
+    "deterministic": True, "nondeterminism": [],
+    "sim_time_s": 20.0,
     "allocator": "balanced",
     "coverage": {"area_fraction": 8 / 11, "free_area_m2": 11.0, "seen_area_m2": 8.0,
                  "overlap_area_m2": 1.0, "cells_total": 4, "cells_scanned": 3,
@@ -149,12 +174,12 @@ EXPECTED: dict[str, Any] = {
          "collisions": 0, "min_clearance_m": 1.2},
     ],
     "map": {"occupied_cells": 2, "trunks_hit": 2, "precision": 0.5, "recall": 0.5},
-    "planning": {"calls": 5, "legs": 8, "replans": 3, "unreachable": 1, "median_ms": 3.0,
-                 "p95_ms": 8.8},
+    "planning": {"calls": 5, "legs": 8, "replans": 3, "unreachable": 1},
     "bus": {"dropped": DROPPED, "sent": SENT,
-            "recorded": {"file": "recording.mcap", "messages": 100, "per_key": PER_KEY},
+            "recorded": {"file": "recording.mcap", "messages": 54, "per_key": PER_KEY},
             "missing": {}},
     "degradation": NOTHING_DEGRADED,
+    "timing": TIMING,
 }
 
 
@@ -183,7 +208,8 @@ def test_a_goto_run_has_no_mission_fields(tmp_path: Path) -> None:
     (tmp_path / "coordinator_results.json").write_text(json.dumps({}))
     report = evaluate_run(tmp_path)
     assert list(report) == ["sim_time_s", "collisions", "drones", "map", "planning", "bus",
-                            "degraded", "degradation"]
+                            "degraded", "deterministic", "nondeterminism", "degradation",
+                            "timing"]
     assert report["degraded"] == [] and report["degradation"] == NOTHING_DEGRADED
     assert [d["role"] for d in report["drones"]] == ["scout", "scout", "scout"]
     assert [d["cells_scanned"] for d in report["drones"]] == [None, None, None]
@@ -202,14 +228,15 @@ def test_a_missing_file_means_no_report(tmp_path: Path,
 def test_an_aborted_report_without_a_recording(tmp_path: Path) -> None:
     report = write_aborted_report(tmp_path, "the world process failed: exit status 1", 3.456)
     assert report == {"outcome": "aborted", "reason": "the world process failed: exit status 1",
-                      "verdict": "aborted", "degraded": [], "wall_time_s": 3.46,
-                      "degradation": NOTHING_DEGRADED}
+                      "verdict": "aborted", "degraded": [], "deterministic": True,
+                      "nondeterminism": [], "degradation": NOTHING_DEGRADED,
+                      "timing": {"wall_time_s": 3.46, "launcher": []}}
     assert json.loads((tmp_path / "report.json").read_text()) == report
 
 
 def test_rewriting_keeps_the_wall_time_and_writes_figures_and_summary(tmp_path: Path) -> None:
     write_run(tmp_path)
-    old = {**EXPECTED, "wall_time_s": 8.0, "real_time_factor": 2.49}  # as the launcher had it
+    old = {**EXPECTED, "timing": {**TIMING, "real_time_factor": 2.49}}  # as the launcher had it
     (tmp_path / "report.json").write_text(json.dumps(old))
     assert main([str(tmp_path)]) == 0
     assert json.loads((tmp_path / "report.json").read_text()) == old
@@ -221,7 +248,8 @@ def test_rewriting_keeps_the_wall_time_and_writes_figures_and_summary(tmp_path: 
 def test_rewriting_an_aborted_run_keeps_it_aborted(tmp_path: Path) -> None:
     write_run(tmp_path)
     old = {"outcome": "aborted", "reason": "the world process failed", "verdict": "aborted",
-           "degraded": [], "wall_time_s": 2.5, "degradation": NOTHING_DEGRADED}
+           "degraded": [], "deterministic": True, "nondeterminism": [],
+           "degradation": NOTHING_DEGRADED, "timing": {"wall_time_s": 2.5, "launcher": []}}
     (tmp_path / "report.json").write_text(json.dumps(old))
     assert main([str(tmp_path)]) == 0
     assert json.loads((tmp_path / "report.json").read_text()) == old
@@ -252,8 +280,8 @@ def test_the_module_writes_the_report_of_a_run_directory(tmp_path: Path) -> None
     done = run_module(str(tmp_path))
     assert done.returncode == 0, done.stderr
     report = json.loads((tmp_path / "report.json").read_text())
-    assert report == {k: v for k, v in EXPECTED.items()
-                      if k not in ("wall_time_s", "real_time_factor")}
+    unknown = {k: v for k, v in TIMING.items() if k not in ("wall_time_s", "real_time_factor")}
+    assert report == {**EXPECTED, "timing": unknown}  # no wall time known
     assert "report: map recall 0.500" in done.stdout
     assert "report: 4 figures and " in done.stdout and (tmp_path / "summary.md").exists()
 
@@ -350,6 +378,16 @@ DEGRADED = [
     "(killed))",
     "bus: the recording holds 50 of the 54 messages sent",
 ]
+NONDETERMINISM = [  # the bounds that fired (from the recording), the launcher's events, the
+    # recording short of messages: in that order
+    {"process": "world", "sim_time_s": 3.5, "why": DEGRADED[4]},
+    {"process": "world", "sim_time_s": 7.9, "why": DEGRADED[5]},
+    {"process": "agent-d3", "sim_time_s": None,
+     "why": "the launcher: agent-d3 died: exit status -9 (killed)"},
+    {"process": "agent-d2", "sim_time_s": None, "why": DEGRADED[9]},
+    {"process": "recorder", "sim_time_s": None,
+     "why": "the recording holds 4 messages fewer than were sent (the recorder missed them)"},
+]
 VERDICT = ("complete, degraded: 3 drone losses (d2, d3, r1), rejoined: d2; d1 stood in as "
            "rescue for r1; the world's command bound fired 2x (d2, d3); failsafe: d3; died: "
            "agent-d3; stopped by the launcher: agent-d2; 1 invalid liveliness token; no "
@@ -367,8 +405,10 @@ def test_a_degraded_run_names_every_loss_rejoin_bound_and_stop(tmp_path: Path,
     assert report["outcome"] == "complete"  # the outcome stays as the coordinator said it
     assert report["verdict"] == VERDICT
     assert report["degraded"] == DEGRADED
-    assert list(report)[:4] == ["outcome", "reason", "verdict", "degraded"]
-    assert list(report)[-1] == "degradation"
+    assert list(report)[:6] == ["outcome", "reason", "verdict", "degraded", "deterministic",
+                                "nondeterminism"]
+    assert list(report)[-2:] == ["degradation", "timing"]
+    assert report["deterministic"] is False and report["nondeterminism"] == NONDETERMINISM
     assert report["degradation"] == {
         "losses": LOSSES, "role_changes": ROLE_CHANGES, "invalid_presence": 1,
         "silences": [{"drone": "d2", "silent_at_s": 3.5, "back_at_s": 6.0,
@@ -376,7 +416,11 @@ def test_a_degraded_run_names_every_loss_rejoin_bound_and_stop(tmp_path: Path,
                      {"drone": "d3", "silent_at_s": 7.9, "back_at_s": None,
                       "detail": "no command for 0.5 s"}],
         "failsafes": [{"drone": "d3", "at_s": 8.1, "landed_at_s": 15.0}],
-        "world_silences": 2, "launcher": LAUNCHER_EVENTS}
+        "world_silences": 2,
+        "launcher": [{k: v for k, v in e.items() if k != "wall_s"} for e in LAUNCHER_EVENTS]}
+    assert report["timing"]["launcher"] == [  # the launcher's wall times, apart
+        {"process": "agent-d3", "what": "died", "wall_s": 3.1},
+        {"process": "agent-d2", "what": "stopped", "wall_s": 12.0}]
     assert report["bus"]["missing"] == {
         "agent_d3": "no agent_d3.json: agent-d3 died: exit status -9 (killed)"}
     assert json.loads((tmp_path / "report.json").read_text()) == report
@@ -390,6 +434,9 @@ def test_a_degraded_run_names_every_loss_rejoin_bound_and_stop(tmp_path: Path,
     section = summary.split("## Degradation\n\n", 1)[1].split("\n\n", 1)[0].splitlines()
     assert section == [f"- {r}" for r in DEGRADED]
     assert "no counts of agent_d3 (no agent_d3.json: agent-d3 died" in summary
+    assert (f"\n- Deterministic: no: world at 3.5 s: {DEGRADED[4]}; world at 7.9 s: "
+            f"{DEGRADED[5]}; agent-d3: the launcher: agent-d3 died: exit status -9 (killed); "
+            "2 more in report.json\n") in summary
 
 
 def test_an_undegraded_run_says_so_and_prints_no_warning(tmp_path: Path,
@@ -405,6 +452,10 @@ def test_an_undegraded_run_says_so_and_prints_no_warning(tmp_path: Path,
     assert "warning" not in capsys.readouterr().err
     summary = (tmp_path / "summary.md").read_text()
     assert "**Verdict: complete**: no drone lost, no wall-clock bound fired" in summary
+    assert "\n- Deterministic: yes (the same configuration and seed give the same report " \
+           "apart from `timing`)\n" in summary
+    assert "- Time: 20.0 s sim in 8.0 s wall (2.50x real time)\n" in summary
+    assert "- Planning: 5 RRT* calls (median 3.0 ms, p95 8.8 ms CPU)" in summary
     assert "## Degradation" not in summary
 
 
@@ -414,6 +465,10 @@ def test_an_aborted_report_lists_what_degraded_the_mission_before(tmp_path: Path
     assert report["verdict"].startswith("aborted, degraded: 3 drone losses (d2, d3, r1)")
     assert report["degraded"] == [r for r in DEGRADED if not r.startswith("bus: ")]
     assert report["degradation"]["silences"][1]["drone"] == "d3"
+    assert report["nondeterminism"] == NONDETERMINISM and not report["deterministic"]
+    assert report["timing"] == {"wall_time_s": 2.0, "launcher": [
+        {"process": "agent-d3", "what": "died", "wall_s": 3.1},
+        {"process": "agent-d2", "what": "stopped", "wall_s": 12.0}]}
     assert "sim_time_s" not in report  # the recording holds no mission status
 
 
@@ -436,5 +491,5 @@ def test_a_run_the_coordinator_ended_aborted_is_rewritten_in_full(
         capsys.readouterr().out  # no coverage time to give
     assert main([str(tmp_path)]) == 0  # not cut down to the launcher's short aborted report
     again = json.loads((tmp_path / "report.json").read_text())
-    assert again == {**first, "wall_time_s": 8.0, "real_time_factor": 2.5}
+    assert again == first and again["timing"]["wall_time_s"] == 8.0
     assert (tmp_path / "summary.md").exists()
