@@ -38,12 +38,13 @@ def status_due(frame: int, key: StatusKey, sent: StatusKey | None) -> bool:
     return frame % STATUS_EVERY == 0 or key != sent
 
 
-def agent_status(drone_id: str, state: DroneState, flight: Flight, dropped: int) -> AgentStatus:
+def agent_status(drone_id: str, state: DroneState, flight: Flight, dropped: int,
+                 since: int = 0, reports: int = 0) -> AgentStatus:
     """The status of drone ``drone_id`` flying ``flight`` at ``state``'s frame, with the count of
-    invalid messages ``dropped`` so far."""
+    invalid messages ``dropped`` so far and of the ``reports`` sent of frames ``since`` to it."""
     return AgentStatus(drone_id, state.frame, state.sim_time, flight.mode.value, flight.target,
                        flight.arrived, flight.detail, flight.assignment, flight.progress,
-                       flight.skipped, flight.replans, dropped)
+                       flight.skipped, flight.replans, dropped, since, reports)
 
 
 def obstacle_report(drone_id: str, scan: LidarScan, state: DroneState) -> ObstacleReport | None:

@@ -56,10 +56,6 @@ class Keys:
         """A person this drone saw, in the world frame (agent -> coordinator)."""
         return f"{self.prefix}/drone/{drone_id}/person"
 
-    def drone_drop(self, drone_id: str) -> str:
-        """Release this drone's relief package (agent -> world)."""
-        return f"{self.prefix}/drone/{drone_id}/drop"
-
     def drone_task(self, drone_id: str) -> str:
         return f"{self.prefix}/drone/{drone_id}/task"
 
@@ -70,6 +66,19 @@ class Keys:
     @property
     def mission_event(self) -> str:
         return f"{self.prefix}/mission/event"
+
+    @property
+    def mission_tick(self) -> str:
+        """The coordinator's ``Tick``: what takes effect at a frame is all published."""
+        return f"{self.prefix}/mission/tick"
+
+    def beat(self, node_id: str) -> str:
+        """Heartbeat of one process (its node id: ``world``, ``coordinator``, a drone id)."""
+        return f"{self.prefix}/beat/{node_id}"
+
+    @property
+    def all_beats(self) -> str:
+        return f"{self.prefix}/beat/*"
 
     @property
     def map_update(self) -> str:

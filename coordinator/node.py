@@ -3,15 +3,18 @@ publishes the changed cells at a bounded rate and answers snapshot queries; with
 also runs the mission: waits for the scouts, splits the coverage grid among them, follows their
 progress, judges which cells are reachable, sends them home and ends the mission.
 
-Thin: bus callbacks only enqueue; ``step`` drains the inbox, checks each message
+Thin: bus callbacks only enqueue; ``step`` drains the inbox and holds what the agents sent
+until the tick that hears its frame (``coordinator.ledger``); each tick it checks each message
 (``coordinator.validation``), hands it to the state (``coordinator.state``: the shared map and
-the dispatcher), journals what changed and publishes what follows (``coordinator.reporting``).
-Wall time comes from one injected ``common.clock.Clock``; the mission's own clock is the
-simulation's: the newest ``sim_time`` seen in a valid report, status or event.
+the dispatcher), journals what changed and publishes what follows (``coordinator.reporting``),
+stamped with the frame it takes effect at, and last the ``Tick`` that says all of it is out.
+Wall time comes from one injected ``common.clock.Clock`` and only bounds waits; the mission's
+own clock is the simulation's: the time of the tick being decided (``common.ticks``).
 """
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import queue
 import shutil
@@ -19,6 +22,7 @@ import threading
 import time
 from collections import Counter
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +33,7 @@ from common.clock import WALL_CLOCK, WORLD_GRACE_S, Clock
 from common.config import MissionConfig
 from common.files import write_json
 from common.grid import CellStatus
+from common.heartbeat import Heartbeat
 from common.inbox import drain
 from common.keys import AGENT_ROLE
 from common.layout import BASE_XY
@@ -36,18 +41,22 @@ from common.messages import (
     COORDINATOR,
     WORLD,
     AgentStatus,
+    Beat,
     EventKind,
     MapUpdate,
     MissionPhase,
     ObstacleReport,
     PersonReport,
+    Tick,
     WorldEvent,
 )
 from common.occupancy import blocked_from_map
+from common.ticks import TICK_FRAMES, decided_at, effect_frame
 from coordinator.coverage import Coverage
 from coordinator.degradation import ABSENT_AFTER_RESTART, SILENT, TOKEN_WITHDRAWN
 from coordinator.dispatch import Dispatcher
 from coordinator.journal import Journal
+from coordinator.ledger import Held, Ledger
 from coordinator.mapping import OccupancyGrid
 from coordinator.reporting import (
     coordinator_results,
@@ -93,19 +102,31 @@ class CoordinatorNode:
         self._next_update = self._next_status = self._next_progress = 0.0
         self._inbox: queue.SimpleQueue[Item] = queue.SimpleQueue()
         self._handlers: dict[str, Callable[[str, Any], None]] = {
-            "report": self._on_report, "event": self._on_world_event, "status": self._on_status,
-            "person": self._on_person, "alive": self._on_alive, "world": self._on_world_alive}
+            "report": self._hold, "event": self._on_world_event, "status": self._hold,
+            "person": self._hold, "alive": self._on_alive, "world": self._on_world_alive,
+            "beat": self._on_world_beat}
+        self._acts: dict[str, Callable[[str, Any], None]] = {
+            "report": self._on_report, "status": self._on_status, "person": self._on_person}
+        self.nondeterminism: list[dict] = []  # what a wall-clock bound decided: sim s, why
+        self.ledgers = {d: Ledger(None if recover else -1) for d in cfg.all_drone_ids}
+        self.held = Held()  # the agents' messages until the tick that hears their frame
+        self.silent: set[str] = set()  # agents the world stopped waiting for
+        self.world_frame = -1  # the newest frame the world's beats or events told of
+        self.next_tick = 0  # the tick to decide next
+        self.heartbeat: Heartbeat | None = None  # while ``run`` runs
         keys, put = bus.keys, self._inbox.put
         bus.subscribe(keys.all_drones("obstacles"), ObstacleReport,
                       lambda key, m: put(("report", key, m)))
         bus.subscribe(keys.world_event, WorldEvent, lambda key, m: put(("event", key, m)))
+        bus.subscribe(keys.beat(WORLD), Beat, lambda key, m: put(("beat", key, m)))
+        bus.subscribe(keys.all_drones("status"), AgentStatus,
+                      lambda key, m: put(("status", key, m)))
         if dispatch:
-            bus.subscribe(keys.all_drones("status"), AgentStatus,
-                          lambda key, m: put(("status", key, m)))
             bus.subscribe(keys.all_drones("person"), PersonReport,
                           lambda key, m: put(("person", key, m)))
-            bus.watch_presence(AGENT_ROLE, cfg.all_drone_ids,
-                               lambda node, up: put(("alive", node, up)))
+        bus.watch_presence(AGENT_ROLE, cfg.all_drone_ids,
+                           lambda node, up: put(("alive", node, up)))
+        self._tick_pub = bus.publisher(keys.mission_tick)
         self._status_pub = bus.publisher(keys.mission_status)
         self._tasks = {d: bus.publisher(keys.drone_task(d)) for d in cfg.all_drone_ids}
         self._events = bus.publisher(keys.mission_event)
@@ -116,6 +137,8 @@ class CoordinatorNode:
             if recover:
                 self.state, self.recovered = recover_state(journal, self.state, now)
                 self._log_recovery()
+                self.next_tick = round(self.state.sim_time / self._tick_s) + 1
+                self.note_nondeterminism("restarted from its journal")
             elif journal.exists():
                 shutil.rmtree(journal)
             self.journal = Journal(journal)
@@ -152,28 +175,115 @@ class CoordinatorNode:
     def reports(self) -> Counter[str]:
         return self.state.reports
 
+    @property
+    def _tick_s(self) -> float:
+        return TICK_FRAMES / self.cfg.sim.frame_hz
+
     def _now(self) -> MissionTime:
         return self.state.mission_time(self.clock())
 
+    def note_nondeterminism(self, why: str) -> None:
+        """A wall-clock bound decided something: the run is no longer repeatable."""
+        log.warning("nondeterministic from %.2f s sim: %s", self.state.sim_time, why)
+        self.nondeterminism.append({"sim_time_s": round(self.state.sim_time, 3), "why": why})
+
     def step(self, timeout: float = 0.05) -> None:
-        """Take what arrived (waiting up to ``timeout`` wall s for it), publish a map update
-        when due, answer snapshot queries, move the mission on, journal what changed."""
-        for what, key, item in drain(self._inbox, timeout):
+        """Take what arrived (waiting up to ``timeout`` wall s for it), decide every tick it
+        holds all inputs for, answer snapshot queries, journal what changed."""
+        waiting = (self.heartbeat.waiting() if self.heartbeat is not None
+                   else contextlib.nullcontext())
+        with waiting:
+            items = drain(self._inbox, timeout)
+        for what, key, item in items:
             self._handlers[what](key, item)
         self.state.dispatcher.note_invalid_presence(self._invalid_before
                                                     + self.bus.invalid_presence)
-        due = self.state.sim_time >= self._next_update or self.world_stopped
-        if due and self.publish_update() is not None:
-            self._next_update = self.state.sim_time + 1.0 / self.cfg.map.update_hz
+        self._count_the_absent()
+        while not self.state.dispatcher.phase.final and self.ready(self.next_tick):
+            self.decide(self.next_tick)
+            self.next_tick += 1
+        if self.world_stopped:
+            self.publish_update()
         self._snapshots.answer(lambda _params: self.state.map.snapshot())
-        if self.dispatch:
-            self._run_mission()
         if self.journal is not None:
             self.journal.commit()
             now = self.clock()
             if now >= self._next_snapshot:
                 self._next_snapshot = now + SNAPSHOT_EVERY_S
                 self.journal.snapshot(self.state)
+
+    def _count_the_absent(self) -> None:
+        """``RECOVERY_GRACE_S`` after a restart, a drone whose token is not back died while
+        the coordinator was gone: it is lost."""
+        d = self.state.dispatcher
+        if self._recovered_at is None or self.clock() - self._recovered_at <= RECOVERY_GRACE_S:
+            return
+        self._recovered_at = None  # whoever died while it was gone left no token behind
+        for drone in self.cfg.all_drone_ids:
+            if drone not in self.present and self.dispatch and d.phase is not MissionPhase.WAITING:
+                log.warning("agent %s did not come back while the coordinator was gone", drone)
+                d.drone_lost(drone, self.state.sim_time, ABSENT_AFTER_RESTART)
+
+    def awaited(self) -> list[str]:
+        """The agents a tick waits for: present, and not left behind by the world."""
+        return [d for d in self.cfg.all_drone_ids if d in self.present and d not in self.silent]
+
+    def ready(self, tick: int) -> bool:
+        """Whether tick ``tick`` can be decided: every awaited agent's reports and statuses of
+        the frames it hears have come (without any, the world got that far); the first one
+        waits for every agent of the mission (at most ``sim.startup_timeout_s``)."""
+        last = decided_at(tick) - 1
+        if tick == 0 and not self.recovered:
+            missing = [d for d in self.cfg.all_drone_ids if d not in self.present]
+            if missing:
+                if self.clock() - self._started_at < self.cfg.sim.startup_timeout_s:
+                    return False
+                if self.state.sim_time == 0.0 and not self.nondeterminism:
+                    self.note_nondeterminism(f"started without {', '.join(missing)} after "
+                                             f"{self.cfg.sim.startup_timeout_s:g} s")
+        awaited = self.awaited()
+        if not awaited:
+            return self.world_frame >= last + 1
+        return all(self.ledgers[d].covers(last) for d in awaited)
+
+    def decide(self, tick: int) -> None:
+        """Decide tick ``tick``: act on what the agents sent of the frames it hears, in a fixed
+        order, publish the map update if due and what the mission does next, stamped with
+        the frame it takes effect at, and then the tick itself."""
+        frame, t = effect_frame(tick), decided_at(tick) * (1.0 / self.cfg.sim.frame_hz)
+        self.state.tick(t, self.clock())
+        for kind, key, msg in self.held.take(decided_at(tick)):
+            self._acts[kind](key, msg)
+        for ledger in self.ledgers.values():
+            ledger.forget_before(decided_at(tick))
+        due = self.state.sim_time >= self._next_update or self.world_stopped
+        if due and self.publish_update() is not None:
+            self._next_update = self.state.sim_time + 1.0 / self.cfg.map.update_hz
+        tasks: Counter[str] = Counter()
+        if self.dispatch:
+            tasks = self._run_mission(frame)
+        drones = tuple(sorted(tasks))
+        self._tick_pub.put(Tick(COORDINATOR, frame, self.state.sim_time,
+                                self.state.dispatcher.phase.value, self.state.map.seq, drones,
+                                tuple(tasks[d] for d in drones)))
+
+    def _hold(self, key: str, msg: ObstacleReport | PersonReport | AgentStatus) -> None:
+        """Hold an agent's message for the tick that hears its frame; count it first."""
+        kind = ("report" if isinstance(msg, ObstacleReport) else
+                "person" if isinstance(msg, PersonReport) else "status")
+        ledger = self.ledgers.get(msg.sender)
+        if ledger is None:  # (the codec checked the sender against the key)
+            self.bus.reject(kind, key, "no such drone in this mission")
+            return
+        if isinstance(msg, AgentStatus):
+            ledger.status(msg.since, msg.frame, msg.reports)
+        else:
+            ledger.report(msg.frame)
+        self.held.add(msg.frame, kind, msg.sender, key, msg)
+
+    def _on_world_beat(self, key: str, beat: Beat) -> None:
+        if beat.sender == WORLD:
+            self.world_frame = max(self.world_frame, beat.frame)
 
     def publish_update(self) -> MapUpdate | None:
         """Publish the cells whose state changed since the last update (None if none did)."""
@@ -204,9 +314,13 @@ class CoordinatorNode:
         if problem := world_event_problem(self.cfg, event, self._now()):
             self.bus.reject("world_event", key, problem)
             return
-        self.state.tick(event.sim_time, self.clock())
+        self.world_frame = max(self.world_frame, event.frame)
         if event.kind == EventKind.STOPPED:
             self.world_stopped = True
+        if event.kind == EventKind.AGENT_SILENT:
+            self.silent.add(event.drone_id)
+        elif event.kind == EventKind.AGENT_BACK:
+            self.silent.discard(event.drone_id)
         d = self.state.dispatcher
         if not self.dispatch or d.phase is MissionPhase.WAITING:
             return
@@ -226,8 +340,10 @@ class CoordinatorNode:
                 d.token_back(drone, self.state.sim_time)
             return
         self.present.discard(drone)
-        if d.phase is not MissionPhase.WAITING:
+        if self.dispatch and d.phase is not MissionPhase.WAITING:
             log.warning("agent %s is gone (liveliness token withdrawn)", drone)
+            if not d.phase.final:
+                self.note_nondeterminism(f"agent {drone} gone (its liveliness token withdrawn)")
             d.drone_lost(drone, self.state.sim_time, TOKEN_WITHDRAWN)
 
     def _on_world_alive(self, _node: str, up: bool) -> None:
@@ -238,27 +354,21 @@ class CoordinatorNode:
         if problem := person_problem(self.cfg, report, self._now()):
             self.bus.reject("person", key, problem)
         elif not (d.phase.final or d.phase is MissionPhase.WAITING):
-            self.state.tick(report.sim_time, self.clock())
             d.on_person(report, self.state.sim_time)
 
     def _on_status(self, key: str, status: AgentStatus) -> None:
         if problem := status_problem(self.cfg, status, self._now()):
             self.bus.reject("status", key, problem)
             return
-        self.state.tick(status.sim_time, self.clock())
-        self.state.dispatcher.on_status(status, self.state.sim_time)
+        if self.dispatch:
+            self.state.dispatcher.on_status(status, self.state.sim_time)
 
-    def _run_mission(self) -> None:
+    def _run_mission(self, frame: int) -> Counter[str]:
+        """Move the mission on; publish its tasks stamped with ``frame`` (returning how many
+        went to each drone), its events and, when due, its status."""
         s, now = self.state, self.clock()
         d, t = s.dispatcher, s.sim_time
         before = d.phase
-        if self._recovered_at is not None and now - self._recovered_at > RECOVERY_GRACE_S:
-            self._recovered_at = None  # whoever died while it was gone left no token behind
-            for drone in self.cfg.all_drone_ids:
-                if drone not in self.present and d.phase is not MissionPhase.WAITING:
-                    log.warning("agent %s did not come back while the coordinator was gone",
-                                drone)
-                    d.drone_lost(drone, t, ABSENT_AFTER_RESTART)
         if d.phase is MissionPhase.WAITING:
             scouts = [x for x in self.cfg.drone_ids if x in self.present]
             late = now - self._started_at > self.cfg.sim.startup_timeout_s
@@ -273,8 +383,10 @@ class CoordinatorNode:
             d.tick(t)
         tasks, events = d.take_outbox(), d.take_events()
         self._journal_mission()  # ahead of the tasks it sent: they are never sent twice anew
+        sent: Counter[str] = Counter()
         for task in tasks:
-            self._tasks[task.drone_id].put(task)
+            self._tasks[task.drone_id].put(replace(task, frame=frame))
+            sent[task.drone_id] += 1
         for event in events:
             self._events.put(event)
         if d.phase is not before or t >= self._next_status or d.phase.final:
@@ -284,6 +396,7 @@ class CoordinatorNode:
             if d.phase is not before or t >= self._next_progress:
                 self._next_progress = t + PROGRESS_EVERY_S
                 log.info("%s", progress_line(status))
+        return sent
 
     def _judge_reachability(self, t: float) -> None:
         shared, d = self.state.map, self.state.dispatcher
@@ -323,10 +436,18 @@ class CoordinatorNode:
         the final status is repeated until it has (at most ``FINAL_GRACE_S``). True when the
         world vanished instead (its token gone for ``WORLD_GRACE_S`` without a stop): the
         mission is aborted."""
+        self.heartbeat = heartbeat = Heartbeat(self.bus, COORDINATOR)
+        try:
+            return self._run(stop, heartbeat)
+        finally:
+            heartbeat.close()
+
+    def _run(self, stop: threading.Event, heartbeat: Heartbeat) -> bool:
         final_since: float | None = None
         lost = False
         while not stop.is_set() and not self.world_stopped:
             self.step()
+            heartbeat.progress(decided_at(self.next_tick))
             now, gone = self.clock(), self.world_gone_at
             if gone is not None and now - gone > WORLD_GRACE_S:
                 lost = True
@@ -350,7 +471,8 @@ class CoordinatorNode:
 
     def results(self) -> dict[str, Any]:
         """What ``coordinator_results.json`` holds (see ``coordinator.reporting``)."""
-        return coordinator_results(
+        return {**coordinator_results(
             self.state, self.merge_s, self.bus.dropped, self.bus.sent,
             self.journal.records if self.journal else 0, self.recovered,
-            mission_record(self.cfg, self.state.dispatcher) if self.dispatch else None)
+            mission_record(self.cfg, self.state.dispatcher) if self.dispatch else None),
+            "nondeterminism": self.nondeterminism}

@@ -34,7 +34,7 @@ def run(cfg: MissionConfig, bus_cfg: BusConfig, stop: threading.Event, gui: bool
         ids = list(cfg.all_drone_ids)
         perception = Perception(cfg, physics, forest, ids, {d: sensor_rng(cfg, d) for d in ids})
         WorldNode(cfg, bus, physics, cfg.all_drone_ids, perception, run_dir,
-                  clock=clock).run(stop)
+                  clock=clock, coordinator=True).run(stop)
     return EXIT_OK
 
 

@@ -1,6 +1,6 @@
-"""What the world takes from the bus: pure checks of rotor commands, package drops and mission
-statuses against the world's own frame. Each returns why the message is refused (the reason the
-node logs as it drops it), or None when it is taken. The codec has already validated each
+"""What the world takes from the bus: pure checks of rotor commands, package releases and
+mission statuses against the world's own frame. Each returns why the message is refused (the
+reason the node logs as it drops it), or None when it is taken. The codec has already validated each
 message on its own; these judge it against the world's state.
 
 ``frame`` is the world's current control frame and ``frame_dt`` [sim s] the length of one, so
@@ -9,10 +9,9 @@ the world's sim time is ``frame * frame_dt``.
 
 from __future__ import annotations
 
-from common.messages import MissionStatus, PackageDrop, RotorCommand
+from common.messages import MissionStatus, RotorCommand
 
 DROP_EVERY_S = 2.0  # at most one package per drone this often
-DROP_LATE_S = 1.0  # a release asked for at a frame older than this is stale
 
 
 def command_fault(cmd: RotorCommand, answered: int | None, frame: int) -> str | None:
@@ -34,15 +33,10 @@ def command_late(cmd: RotorCommand, answered: int, frame: int, lockstep: bool) -
     return None if current else f"frame {cmd.frame} is past (now {frame})"
 
 
-def drop_fault(msg: PackageDrop, known: bool, frame: int, frame_dt: float,
-               last_drop: float | None) -> str | None:
-    """Why a package release is refused: its drone is not ``known`` to this world, it was asked
-    for more than ``DROP_LATE_S`` ago (or ahead of this frame), or the drone's last package
-    was released at ``last_drop`` [sim s] (None: never) less than ``DROP_EVERY_S`` ago."""
-    if not known:
-        return "no such drone in this world"
-    if not 0 <= frame - msg.frame <= DROP_LATE_S / frame_dt:
-        return f"frame {msg.frame} is not recent (now {frame})"
+def release_fault(frame: int, frame_dt: float, last_drop: float | None) -> str | None:
+    """Why a package release with the command of ``frame`` is refused: the drone's last
+    package was released at ``last_drop`` [sim s] (None: never) less than ``DROP_EVERY_S``
+    ago."""
     now = frame * frame_dt
     if last_drop is not None and now - last_drop < DROP_EVERY_S:
         return f"a package already dropped {now - last_drop:.1f} s ago"

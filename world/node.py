@@ -1,14 +1,19 @@
 """The world process: steps the physics, publishes drone states, collects rotor commands.
 
-Lockstep (the default): for each control frame the world publishes every drone's state, waits
-until every live, responsive agent has answered that frame (at most ``sim.cmd_timeout_s`` of wall
-time), then runs the frame's physics steps. An agent that misses the bound is marked silent and
-not waited for again until it answers; its drone keeps its last command for ``sim.stale_frames``
-frames, then the world flies the failsafe (hold, then land). Real-time mode does not wait: it
-paces frames to the wall clock times ``sim.realtime_factor`` and uses the newest commands.
+Lockstep (the default): for each control frame the world publishes every drone's state (and
+its sensors' readings), waits until every live, responsive agent has answered that frame, then
+runs the frame's physics steps. It waits as long as the agent's heartbeat says its loop is alive
+(``common.heartbeat``); an agent with neither a command nor a beat for ``sim.cmd_timeout_s`` of
+wall time is marked silent and not waited for again until it answers; its drone keeps its last
+command for ``sim.stale_frames`` frames, then the world flies the failsafe (hold, then land).
+With a coordinator (``coordinator``), the world also holds the coordinator's tick of every
+tick's frame before it flies that frame (``common.ticks``): a final phase there ends the run at
+that frame. Real-time mode does not wait: it paces frames to the wall clock times
+``sim.realtime_factor`` and uses the newest commands.
 
-The world runs until stopped, until ``sim.max_sim_time_s``, or until the coordinator's mission
-status says the mission is over.
+The world runs until stopped, until ``sim.max_sim_time_s``, or until the coordinator's tick (or,
+without ticks, its mission status) says the mission is over. Whatever a wall-clock bound decided
+goes into ``nondeterminism``.
 """
 
 from __future__ import annotations
@@ -28,20 +33,24 @@ from common.clock import WALL_CLOCK, Clock
 from common.config import MissionConfig
 from common.control import Kinematics
 from common.files import write_json
-from common.keys import AGENT_ROLE
+from common.heartbeat import Heartbeat
+from common.keys import AGENT_ROLE, Keys
 from common.messages import (
+    COORDINATOR,
     WORLD,
+    Beat,
     DroneState,
     EventKind,
     LidarScan,
     MissionPhase,
     MissionStatus,
-    PackageDrop,
     PersonSighting,
     RotorCommand,
+    Tick,
     WorldEvent,
 )
-from world.checks import command_fault, command_late, drop_fault, status_fault
+from common.ticks import tick_fault, tick_of
+from world.checks import command_fault, command_late, release_fault, status_fault
 from world.failsafe import Failsafe, failsafe_step, on_ground
 from world.perception import Perception
 from world.physics import BodyState, Physics
@@ -80,6 +89,23 @@ class Link:
     fresh: bool = False  # a command for this frame has arrived
     missed: int = 0  # consecutive frames without a fresh command
     failsafe: Failsafe | None = None
+    heard: float = -float("inf")  # wall time of its newest command or beat
+    release: bool = False  # its command for this frame releases the package
+
+
+@dataclass
+class CoordinatorLink:
+    """What the world knows of the coordinator: whether it waits for its ticks."""
+
+    expected: bool  # the mission has one: its ticks pace the world
+    present: bool = False  # its liveliness token is up
+    responsive: bool = True  # it ticked or beat in time when last waited for
+    heard: float = -float("inf")  # wall time of its newest tick or beat
+    ticks: dict[int, Tick] = field(default_factory=dict)  # by the frame they take effect at
+
+    @property
+    def synced(self) -> bool:
+        return self.expected and self.present and self.responsive
 
 
 class WorldNode:
@@ -87,7 +113,8 @@ class WorldNode:
 
     def __init__(self, cfg: MissionConfig, bus: Bus, physics: Physics,
                  drone_ids: Sequence[str], perception: Perception | None = None,
-                 run_dir: Path | None = None, *, clock: Clock = WALL_CLOCK) -> None:
+                 run_dir: Path | None = None, *, clock: Clock = WALL_CLOCK,
+                 coordinator: bool = False) -> None:
         self.cfg = cfg
         self.clock = clock  # wall time: the bounds on waiting for agents, real-time pacing
         self.perception = perception
@@ -100,6 +127,9 @@ class WorldNode:
         self.frame = 0
         self.frame_dt = cfg.sim.steps_per_frame / cfg.sim.physics_hz
         self.silences = 0  # times the world gave up waiting for an agent
+        self.coordinator = CoordinatorLink(coordinator)
+        self.nondeterminism: list[dict] = []  # what a wall-clock bound decided: sim s, why
+        self.heartbeat: Heartbeat | None = None  # while ``run`` runs
         self._inbox: queue.SimpleQueue[tuple] = queue.SimpleQueue()
         keys = bus.keys
         self._state_pubs = [bus.publisher(keys.drone_state(d)) for d in self.ids]
@@ -114,8 +144,11 @@ class WorldNode:
                         lambda node, present: self._inbox.put(("alive", node, present)))
         bus.subscribe(keys.mission_status, MissionStatus,
                       lambda _key, msg: self._inbox.put(("mission", msg)))
-        bus.subscribe(keys.all_drones("drop"), PackageDrop,
-                      lambda _key, msg: self._inbox.put(("drop", msg)))
+        bus.subscribe(keys.all_beats, Beat, lambda key, msg: self._inbox.put(("beat", key, msg)))
+        if coordinator:
+            bus.subscribe(keys.mission_tick, Tick, lambda _key, msg: self._inbox.put(("tick", msg)))
+            bus.watch_presence(COORDINATOR, (COORDINATOR,),
+                               lambda _id, present: self._inbox.put(("coordinator", present)))
         self.packages: list[Package] = []
         self.mission_over = ""  # why the coordinator ended the mission, once it has
         self._token = bus.declare_token(WORLD, WORLD)
@@ -123,6 +156,11 @@ class WorldNode:
     @property
     def sim_time(self) -> float:
         return self.frame * self.frame_dt
+
+    def note_nondeterminism(self, why: str) -> None:
+        """A wall-clock bound decided something: the run is no longer repeatable."""
+        log.warning("nondeterministic from %.2f s sim: %s", self.sim_time, why)
+        self.nondeterminism.append({"sim_time_s": round(self.sim_time, 3), "why": why})
 
     def event(self, kind: EventKind, drone_id: str = "", detail: str = "") -> None:
         log.info("event %s %s %s", kind.value, drone_id, detail)
@@ -138,8 +176,14 @@ class WorldNode:
                 if not present:
                     log.info("agent %s left", node)
             return None
-        if item[0] == "drop":
-            self._drop(item[1])
+        if item[0] == "beat":
+            self._on_beat(item[1], item[2])
+            return None
+        if item[0] == "tick":
+            self._on_tick(item[1])
+            return None
+        if item[0] == "coordinator":
+            self.coordinator.present = item[1]
             return None
         if item[0] == "mission":
             status: MissionStatus = item[1]
@@ -147,7 +191,8 @@ class WorldNode:
             if fault is not None:
                 self.bus.reject("mission", self.bus.keys.mission_status, fault)
                 return None
-            if MissionPhase(status.phase).final and not self.mission_over:
+            if (MissionPhase(status.phase).final and not self.mission_over
+                    and not self.coordinator.expected):  # else its tick says when
                 self.mission_over = f"mission {status.phase}: {status.detail}"
                 log.info("coordinator: %s", self.mission_over)
             return None
@@ -166,20 +211,44 @@ class WorldNode:
             self.bus.reject("cmd", self.bus.keys.drone_cmd(cmd.sender), late)
             return None
         link.rpm = np.asarray(cmd.rpm, float)
-        link.cmd_frame, link.fresh = cmd.frame, True
+        link.cmd_frame, link.fresh, link.release = cmd.frame, True, cmd.release
+        link.heard = self.clock()
         return cmd.sender
 
-    def _drop(self, msg: PackageDrop) -> None:
-        last = max((k.dropped_at for k in self.packages if k.drone == msg.sender), default=None)
-        fault = drop_fault(msg, msg.sender in self.index, self.frame, self.frame_dt, last)
+    def _on_beat(self, key: str, beat: Beat) -> None:
+        if beat.sender != Keys.last_chunk(key):
+            self.bus.reject("beat", key, f"sender {beat.sender!r} does not match the key")
+        elif beat.sender == COORDINATOR:
+            self.coordinator.heard = self.clock()
+        elif beat.sender in self.links:
+            self.links[beat.sender].heard = self.clock()
+
+    def _on_tick(self, tick: Tick) -> None:
+        c = self.coordinator
+        c.heard = self.clock()
+        if tick.frame < self.frame:
+            return  # a restarted coordinator catching up: that frame is flown
+        fault = tick_fault(tick, self.frame)
         if fault is not None:
-            self.bus.reject("drop", self.bus.keys.drone_drop(msg.sender), fault)
+            self.bus.reject("tick", self.bus.keys.mission_tick, fault)
             return
-        s = self.physics.state(self.index[msg.sender])
+        c.ticks[tick.frame] = tick
+        if not c.responsive:
+            c.responsive = True
+            log.info("the coordinator ticks again (frame %d)", tick.frame)
+
+    def _release(self, drone: str) -> None:
+        """Drop ``drone``'s relief package now, as its command for this frame asked."""
+        last = max((k.dropped_at for k in self.packages if k.drone == drone), default=None)
+        fault = release_fault(self.frame, self.frame_dt, last)
+        if fault is not None:
+            self.bus.reject("cmd", self.bus.keys.drone_cmd(drone), f"release: {fault}")
+            return
+        s = self.physics.state(self.index[drone])
         where = (s.position[0], s.position[1], s.position[2] - DROP_BELOW_M)
         body = self.physics.drop_package(where, s.velocity)
-        self.packages.append(Package(body, msg.sender, self.sim_time))
-        log.info("package released by %s at %s", msg.sender, np.round(where, 2))
+        self.packages.append(Package(body, drone, self.sim_time))
+        log.info("package released by %s at %s", drone, np.round(where, 2))
 
     def _watch_packages(self) -> None:
         for k in self.packages:
@@ -194,49 +263,107 @@ class WorldNode:
                 log.info("package of %s landed at %s", k.drone, np.round(k.position, 2))
 
     def wait_for_agents(self, stop: threading.Event) -> bool:
-        """Wait (wall clock, ``sim.startup_timeout_s``) until every drone's agent is present."""
+        """Wait (wall clock, ``sim.startup_timeout_s``) until every drone's agent (and the
+        coordinator, if the mission has one) is present."""
         deadline = self.clock() + self.cfg.sim.startup_timeout_s
-        while not all(link.present for link in self.links.values()):
+        c = self.coordinator
+        while not all(link.present for link in self.links.values()) or (
+                c.expected and not c.present):
             remaining = deadline - self.clock()
             if remaining <= 0 or stop.is_set():
                 missing = [d for d, link in self.links.items() if not link.present]
-                log.warning("starting without agents %s", missing)
+                if c.expected and not c.present:
+                    missing.append(COORDINATOR)
+                log.warning("starting without %s", missing)
+                self.note_nondeterminism(f"started without {', '.join(missing)} after "
+                                         f"{self.cfg.sim.startup_timeout_s:g} s")
                 return False
-            with contextlib.suppress(queue.Empty):
+            with contextlib.suppress(queue.Empty), self._waiting():
                 self._handle(self._inbox.get(timeout=min(remaining, 0.1)))
         return True
 
     def _publish_states(self) -> list[BodyState]:
+        """Each drone's sensor readings of this frame, then its state saying which it has."""
         t = self.sim_time
         states = [self.physics.state(i) for i in range(len(self.ids))]
-        for d, pub, s in zip(self.ids, self._state_pubs, states):
-            pub.put(DroneState(WORLD, d, self.frame, t, s.position, s.orientation, s.velocity,
-                               s.angular_velocity, self.links[d].failsafe is not None))
+        sensors = dict.fromkeys(self.ids, 0)
         if self.perception is not None:
             for msg in self.perception.observe(self.frame, t, states):
                 self._sensor_pubs[type(msg), msg.drone_id].put(msg)
+                sensors[msg.drone_id] |= (DroneState.SCAN if isinstance(msg, LidarScan)
+                                          else DroneState.SIGHTING)
+        for d, pub, s in zip(self.ids, self._state_pubs, states):
+            pub.put(DroneState(WORLD, d, self.frame, t, s.position, s.orientation, s.velocity,
+                               s.angular_velocity, self.links[d].failsafe is not None,
+                               sensors[d]))
         return states
 
-    def _gather(self) -> None:
-        """Lockstep: take commands until every awaited agent answered this frame, or timeout."""
-        waiting = {d for d, link in self.links.items()
-                   if link.present and link.responsive and not link.fresh}
-        deadline = self.clock() + self.cfg.sim.cmd_timeout_s
-        while waiting:
-            remaining = deadline - self.clock()
-            if remaining <= 0:
-                break
+    def _next_item(self, since: float) -> bool:
+        """Handle the next inbox item, waiting until ``sim.cmd_timeout_s`` after ``since``
+        [wall s] at most; when that passed, handle everything there is (a world the machine
+        left without CPU wakes to a full inbox). False when nothing came in time."""
+        remaining = since + self.cfg.sim.cmd_timeout_s - self.clock()
+        if remaining > 0:
             try:
-                item = self._inbox.get(timeout=remaining)
+                with self._waiting():
+                    item = self._inbox.get(timeout=remaining)
+                self._handle(item)
+                return True
             except queue.Empty:
-                break
-            waiting.discard(self._handle(item))
-            waiting = {d for d in waiting if self.links[d].present}
-        for d in waiting:
-            self.links[d].responsive = False
-            self.silences += 1
-            self.event(EventKind.AGENT_SILENT, d,
-                       f"no command for frame {self.frame} within {self.cfg.sim.cmd_timeout_s} s")
+                pass
+        self._drain()
+        return False
+
+    def _waiting(self) -> contextlib.AbstractContextManager[None]:
+        return contextlib.nullcontext() if self.heartbeat is None else self.heartbeat.waiting()
+
+    def _gather(self) -> None:
+        """Lockstep: take commands until every awaited agent answered this frame; an agent
+        with no sign of life (command or beat) for ``sim.cmd_timeout_s`` is silent."""
+        start = self.clock()
+        while True:
+            waiting = [d for d, link in self.links.items()
+                       if link.present and link.responsive and not link.fresh]
+            if not waiting:
+                return
+            since = min(max(start, self.links[d].heard) for d in waiting)
+            if self._next_item(since):
+                continue
+            bound = self.cfg.sim.cmd_timeout_s
+            for d in waiting:
+                link = self.links[d]
+                if (link.present and not link.fresh
+                        and self.clock() - max(start, link.heard) >= bound):
+                    link.responsive = False
+                    self.silences += 1
+                    why = (f"no command for frame {self.frame} and no sign of life for "
+                           f"{bound:g} s")
+                    self.event(EventKind.AGENT_SILENT, d, why)
+                    self.note_nondeterminism(f"agent {d} silent: {why}")
+
+    def _await_tick(self) -> None:
+        """Before flying a tick's frame, hold the coordinator's tick of it (while the coordinator
+        is there and alive); a final phase there ends the run at this frame."""
+        c = self.coordinator
+        if tick_of(self.frame) is None or not c.synced:
+            return
+        start = self.clock()
+        if self.frame not in c.ticks and self.heartbeat is not None:
+            self.heartbeat.beat()  # the coordinator hears at once how far the world got
+        while self.frame not in c.ticks and c.synced:
+            if (not self._next_item(max(start, c.heard)) and self.frame not in c.ticks
+                    and c.present
+                    and self.clock() - max(start, c.heard) >= self.cfg.sim.cmd_timeout_s):
+                c.responsive = False
+                self.note_nondeterminism(
+                    f"the coordinator silent: no tick for frame {self.frame} and no sign "
+                    f"of life for {self.cfg.sim.cmd_timeout_s:g} s")
+        tick = c.ticks.pop(self.frame, None)
+        for old in [f for f in c.ticks if f < self.frame]:
+            del c.ticks[old]
+        if tick is not None and MissionPhase(tick.phase).final:
+            self.mission_over = f"mission {tick.phase} (its tick of frame {tick.frame})"
+            log.info("coordinator: %s", self.mission_over)
 
     def _drain(self) -> None:
         while True:
@@ -255,6 +382,9 @@ class WorldNode:
                     link.failsafe = None
                     self.event(EventKind.AGENT_BACK, d, "agent flies its drone again")
                 self.physics.set_rpm(i, link.rpm)
+                if link.release:
+                    link.release = False
+                    self._release(d)
                 continue
             link.missed += 1
             if link.missed <= cfg.sim.stale_frames and link.failsafe is None:
@@ -274,7 +404,12 @@ class WorldNode:
             self.physics.set_rpm(i, rpm)
 
     def step(self) -> None:
-        """One control frame: publish states, collect commands, apply them, step physics."""
+        """One control frame: hold the coordinator's tick of it (if due), publish states,
+        collect commands, apply them, step physics. Nothing once the tick ends the mission."""
+        if self.cfg.sim.lockstep:
+            self._await_tick()
+        if self.mission_over:
+            return
         self._publish_states()
         self._drain()  # presence changes and late answers, also from agents not waited for
         if self.cfg.sim.lockstep:
@@ -291,6 +426,13 @@ class WorldNode:
 
     def run(self, stop: threading.Event) -> None:
         """Step until ``stop`` is set or ``sim.max_sim_time_s`` has passed."""
+        self.heartbeat = Heartbeat(self.bus, WORLD)
+        try:
+            self._run(stop)
+        finally:
+            self.heartbeat.close()
+
+    def _run(self, stop: threading.Event) -> None:
         self.wait_for_agents(stop)
         self.event(EventKind.STARTED, detail=f"{len(self.ids)} drones, "
                    f"{'lockstep' if self.cfg.sim.lockstep else 'real time'}")
@@ -299,6 +441,8 @@ class WorldNode:
         while (not stop.is_set() and self.sim_time < self.cfg.sim.max_sim_time_s
                and not self.mission_over):
             self.step()
+            if self.heartbeat is not None:
+                self.heartbeat.progress(self.frame)
             if not self.cfg.sim.lockstep:
                 ahead = wall0 + self.sim_time / factor - self.clock()
                 if ahead > 0:
@@ -308,6 +452,7 @@ class WorldNode:
             self.perception.save_arrays(self.run_dir)
             results = {"sim_time_s": self.sim_time, "frames": self.frame,
                        "silences": self.silences, "stopped_by": self.mission_over or "signal",
+                       "nondeterminism": self.nondeterminism,
                        "bus_dropped": dict(self.bus.dropped),
                        "bus_sent": dict(self.bus.sent),
                        "packages": [k.record() for k in self.packages],

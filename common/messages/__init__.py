@@ -10,8 +10,9 @@ published on (``drone/<id>/...``); ``check()`` raises ``ValueError`` on values o
 and on a sender other than ``WORLD`` or ``COORDINATOR`` where only that process publishes.
 
 The messages live by subject in ``drone`` (world <-> agent), ``mission`` (tasks, statuses,
-reports, events) and ``map`` (obstacle reports, map updates, snapshots); ``fields`` holds what
-they share. Import them from here: ``from common.messages import DroneState``.
+reports, events), ``map`` (obstacle reports, map updates, snapshots) and ``sync`` (the
+coordinator's tick, heartbeats); ``fields`` holds what they share. Import them from here:
+``from common.messages import DroneState``.
 """
 
 from __future__ import annotations
@@ -19,7 +20,6 @@ from __future__ import annotations
 from common.messages.drone import (
     DroneState,
     LidarScan,
-    PackageDrop,
     PersonSighting,
     RotorCommand,
 )
@@ -52,6 +52,7 @@ from common.messages.mission import (
     TaskKind,
     WorldEvent,
 )
+from common.messages.sync import Beat, Tick
 
 __all__ = [
     "COORDINATOR",
@@ -62,6 +63,7 @@ __all__ = [
     "WORLD",
     "AgentMode",
     "AgentStatus",
+    "Beat",
     "DroneState",
     "EventKind",
     "LidarScan",
@@ -72,7 +74,6 @@ __all__ = [
     "MissionPhase",
     "MissionStatus",
     "ObstacleReport",
-    "PackageDrop",
     "PersonReport",
     "PersonSighting",
     "Quat",
@@ -80,6 +81,7 @@ __all__ = [
     "Rpm4",
     "Task",
     "TaskKind",
+    "Tick",
     "Vec3",
     "WorldEvent",
 ]

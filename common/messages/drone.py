@@ -1,5 +1,5 @@
 """Messages about one drone between the world and its agent: its state, the rotor command
-that answers it, its sensors' readings and the release of its relief package."""
+that answers it (and may release its relief package) and its sensors' readings."""
 
 from __future__ import annotations
 
@@ -30,10 +30,12 @@ class DroneState:
 
     position [m], orientation quaternion (x, y, z, w) body -> world, velocity [m/s],
     angular_velocity [rad/s], sim_time [s] since the world started. ``failsafe`` is True while
-    the world, not the agent, flies the drone.
+    the world, not the agent, flies the drone. ``sensors`` says which readings of the same
+    frame the world publishes too (``SCAN``, ``SIGHTING`` bits): the agent acts on the frame
+    once it holds them.
     """
 
-    SCHEMA: ClassVar[int] = 1
+    SCHEMA: ClassVar[int] = 2
     KEY_ID_FIELD: ClassVar[str] = "drone_id"
 
     sender: str
@@ -45,12 +47,18 @@ class DroneState:
     velocity: Vec3
     angular_velocity: Vec3
     failsafe: bool
+    sensors: int = 0
+
+    SCAN: ClassVar[int] = 1  # a ``LidarScan`` of this frame is published
+    SIGHTING: ClassVar[int] = 2  # a ``PersonSighting`` of this frame is published
 
     def check(self) -> None:
         check_sender(self.sender, WORLD)
         check_name(self.drone_id, "drone_id")
         check_frame(self.frame)
         check_time(self.sim_time)
+        if not 0 <= self.sensors <= self.SCAN | self.SIGHTING:
+            raise ValueError(f"sensors {self.sensors} outside [0, 3]")
         norm = math.sqrt(sum(q * q for q in self.orientation))
         if abs(norm - 1.0) > 1e-3:
             raise ValueError(f"orientation is not a unit quaternion (norm {norm:.4f})")
@@ -58,14 +66,16 @@ class DroneState:
 
 @dataclass(frozen=True, slots=True)
 class RotorCommand:
-    """Rotor speeds [RPM] for rotors 0..3 that answer the state of control frame ``frame``."""
+    """Rotor speeds [RPM] for rotors 0..3 that answer the state of control frame ``frame``;
+    ``release`` drops the drone's relief package at that frame."""
 
-    SCHEMA: ClassVar[int] = 1
+    SCHEMA: ClassVar[int] = 2
     KEY_ID_FIELD: ClassVar[str] = "sender"
 
     sender: str
     frame: int
     rpm: Rpm4
+    release: bool = False
 
     def check(self) -> None:
         check_frame(self.frame)
@@ -130,17 +140,3 @@ class PersonSighting:
         check_name(self.drone_id, "drone_id")
         check_frame(self.frame)
         check_time(self.sim_time)
-
-
-@dataclass(frozen=True, slots=True)
-class PackageDrop:
-    """Drone ``sender`` releases its relief package at control frame ``frame``."""
-
-    SCHEMA: ClassVar[int] = 1
-    KEY_ID_FIELD: ClassVar[str] = "sender"
-
-    sender: str
-    frame: int
-
-    def check(self) -> None:
-        check_frame(self.frame)

@@ -41,9 +41,12 @@ class AgentStatus:
     if it cannot (``detail``, empty otherwise). On a task (``assignment`` > 0, 0 before any):
     ``progress`` waypoints of that task are behind it, passed or given up; ``skipped`` lists the
     indices of those given up (``detail`` says why the last one was). ``replans`` counts the
-    agent's replans so far over the whole mission, ``dropped`` the invalid messages it dropped."""
+    agent's replans so far over the whole mission, ``dropped`` the invalid messages it dropped.
+    ``reports`` counts the obstacle and person reports it sent of frames ``since`` to ``frame``
+    (``since``: one past its previous status's frame), so that the coordinator knows when it
+    holds all of them."""
 
-    SCHEMA: ClassVar[int] = 4
+    SCHEMA: ClassVar[int] = 5
     KEY_ID_FIELD: ClassVar[str] = "sender"
 
     sender: str
@@ -58,11 +61,15 @@ class AgentStatus:
     skipped: tuple[int, ...]
     replans: int
     dropped: int = 0  # invalid messages this agent dropped so far, all keys
+    since: int = 0
+    reports: int = 0
 
     def check(self) -> None:
         check_frame(self.frame)
         check_time(self.sim_time)
         AgentMode(self.mode)
+        if not 0 <= self.since <= self.frame + 1 or self.reports < 0:
+            raise ValueError(f"since {self.since} outside [0, frame + 1] or reports < 0")
         if self.assignment < 0 or self.progress < 0 or any(k < 0 for k in self.skipped):
             raise ValueError("negative assignment, progress or skipped index")
         if self.replans < 0 or self.dropped < 0:
@@ -89,9 +96,10 @@ class Task:
     """The coordinator's order to drone ``drone_id``. ``assignment`` numbers the drone's tasks
     from 1; a newer one replaces an older, an older one is stale. Waypoints are (x, y) float32
     pairs [m; world] flown at ``altitude`` [m]; ``cells`` holds the flat coverage-cell index
-    (uint32) of each waypoint of a scan."""
+    (uint32) of each waypoint of a scan. ``frame`` is the control frame it takes effect at
+    (the coordinator's ``Tick`` of that frame counts it)."""
 
-    SCHEMA: ClassVar[int] = 1
+    SCHEMA: ClassVar[int] = 2
     KEY_ID_FIELD: ClassVar[str] = "drone_id"
 
     sender: str
@@ -101,6 +109,7 @@ class Task:
     altitude: float
     waypoints: bytes
     cells: bytes
+    frame: int = 0
 
     @property
     def waypoint_array(self) -> np.ndarray:
@@ -113,6 +122,7 @@ class Task:
     def check(self) -> None:
         check_sender(self.sender, COORDINATOR)
         check_name(self.drone_id, "drone_id")
+        check_frame(self.frame)
         kind = TaskKind(self.kind)
         if self.assignment < 1:
             raise ValueError(f"assignment {self.assignment} < 1")

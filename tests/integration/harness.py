@@ -81,7 +81,8 @@ def fly_agents(cfg: MissionConfig, make_bus: Callable[[str], Bus], targets: dict
             physics.add_forest(forest.trees, forest.tree_height_m, forest.persons)
             perception = Perception(cfg, physics, forest, list(cfg.drone_ids),
                                     np.random.default_rng(cfg.seed))
-        world = WorldNode(cfg, world_bus, physics, cfg.drone_ids, perception)
+        world = WorldNode(cfg, world_bus, physics, cfg.drone_ids, perception,
+                          coordinator=coord is not None)
         world_thread, _ = start_thread(lambda: world.run(threading.Event()))
         world_thread.join(timeout_s)
         alive = world_thread.is_alive()

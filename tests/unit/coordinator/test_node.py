@@ -61,9 +61,10 @@ def test_the_mission_is_journaled_when_it_changes_and_snapshots_follow_the_clock
                            clock=clock)
     node.step(0.0)
     assert node.journal is not None and node.journal.records == 0  # nothing happened yet
-    node.dispatcher.start(0.0, ["d1"])
-    node.step(0.0)
-    assert node.journal.records == 1  # the mission, once
+    agent = make_bus("agent")
+    token = agent.declare_token(AGENT_ROLE, "d1")
+    assert step_until(node, lambda: node.dispatcher.phase is MissionPhase.SCANNING)
+    assert node.journal.records == 1  # the mission, once (its first tick started it)
     for _ in range(5):
         node.step(0.0)
     assert node.journal.records == 1  # unchanged: not logged again
@@ -71,6 +72,7 @@ def test_the_mission_is_journaled_when_it_changes_and_snapshots_follow_the_clock
     clock.t += SNAPSHOT_EVERY_S
     node.step(0.0)
     assert node.journal.generation == 2  # a snapshot, when its clock said so
+    del token
 
 
 def test_a_restarted_coordinator_without_a_world_ends_the_mission_aborted(
@@ -78,8 +80,10 @@ def test_a_restarted_coordinator_without_a_world_ends_the_mission_aborted(
     cfg = config(mission)
     first = CoordinatorNode(cfg, make_bus("coordinator"), journal=tmp_path / "j",
                             clock=ManualClock())
-    first.dispatcher.start(0.0, ["d1"])
-    first.step(0.0)
+    agent = make_bus("agent")
+    token = agent.declare_token(AGENT_ROLE, "d1")
+    assert step_until(first, lambda: first.dispatcher.phase is MissionPhase.SCANNING)
+    token.undeclare()  # the agent dies with the first coordinator
     clock = ManualClock(step=0.05)  # time passes as the node looks at it
     second = CoordinatorNode(cfg, make_bus("coordinator-2"), journal=tmp_path / "j",
                              recover=True, clock=clock)

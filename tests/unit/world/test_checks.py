@@ -1,16 +1,15 @@
-"""What the world takes from the bus: rotor commands, package drops, mission statuses."""
+"""What the world takes from the bus: rotor commands, package releases, mission statuses."""
 
 from __future__ import annotations
 
 import pytest
 
-from common.messages import COORDINATOR, MissionPhase, MissionStatus, PackageDrop, RotorCommand
+from common.messages import COORDINATOR, MissionPhase, MissionStatus, RotorCommand
 from world.checks import (
     DROP_EVERY_S,
-    DROP_LATE_S,
     command_fault,
     command_late,
-    drop_fault,
+    release_fault,
     status_fault,
 )
 
@@ -54,23 +53,11 @@ def test_real_time_flies_any_answer_newer_than_the_last() -> None:
     assert command_late(cmd(5), 5, 10, lockstep=False) == "frame 5 is past (now 10)"
 
 
-def test_a_drop_is_taken_from_a_known_drone_asked_for_lately_and_not_too_often() -> None:
+def test_a_release_is_taken_unless_the_drone_dropped_one_lately() -> None:
     frame = 480  # 10 s
-    assert drop_fault(PackageDrop("d1", frame), True, frame, DT, None) is None
-    late = frame - round(DROP_LATE_S / DT)
-    assert drop_fault(PackageDrop("d1", late), True, frame, DT, None) is None
-    assert drop_fault(PackageDrop("d1", frame), True, frame, DT, 10.0 - DROP_EVERY_S) is None
-
-
-@pytest.mark.parametrize(("known", "asked", "last", "reason"), [
-    (False, 480, None, "no such drone in this world"),
-    (True, 481, None, "frame 481 is not recent (now 480)"),
-    (True, 480 - round(DROP_LATE_S / DT) - 1, None, "frame 431 is not recent (now 480)"),
-    (True, 480, 9.0, "a package already dropped 1.0 s ago"),
-])
-def test_a_drop_from_no_drone_out_of_time_or_too_soon_is_refused(
-        known: bool, asked: int, last: float | None, reason: str) -> None:
-    assert drop_fault(PackageDrop("d1", asked), known, 480, DT, last) == reason
+    assert release_fault(frame, DT, None) is None
+    assert release_fault(frame, DT, 10.0 - DROP_EVERY_S) is None
+    assert release_fault(frame, DT, 9.0) == "a package already dropped 1.0 s ago"
 
 
 def test_a_status_may_be_stamped_up_to_one_frame_ahead_of_the_world() -> None:

@@ -1,0 +1,97 @@
+"""What the coordinator has heard of each agent, and when a tick may be decided: the
+frame-stamping rule, on the coordinator's side (README, "Time and synchronisation").
+
+Tick ``j`` hears every report and status of the frames before ``common.ticks.decided_at(j)``.
+Each agent's statuses form a chain (each one's ``since`` is one past the frame of the one
+before) and say how many obstacle and person reports it sent of the frames they cover; the
+coordinator decides tick ``j`` once, for every agent it waits for, the chain reaches the last
+frame the tick hears and every report it claims has come. Then it acts on what it holds of
+those frames in a fixed order (``Held.take``), whatever order it arrived in. Pure.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+from collections import Counter
+from dataclasses import dataclass, field
+from typing import Any
+
+KINDS = ("report", "person", "status")  # the order a frame's messages are acted on in
+
+
+@dataclass
+class Claim:
+    """A status's word: ``reports`` reports of the frames ``since`` to ``frame``."""
+
+    since: int
+    frame: int
+    reports: int
+
+
+@dataclass
+class Ledger:
+    """One agent's chain of statuses and the reports come of each frame. ``covered`` is the
+    last frame the chain reaches without a gap (None: nothing heard since the coordinator
+    started over from its journal, so the first status heard starts the chain)."""
+
+    covered: int | None = -1
+    claims: list[Claim] = field(default_factory=list)  # not yet seen to be met
+    waiting: dict[int, Claim] = field(default_factory=dict)  # by since: beyond a gap
+    received: Counter[int] = field(default_factory=Counter)  # reports come, by frame
+
+    def report(self, frame: int) -> None:
+        """A report of ``frame`` came (valid or not: it was sent)."""
+        self.received[frame] += 1
+
+    def status(self, since: int, frame: int, reports: int) -> None:
+        """A status covering frames ``since`` to ``frame`` with ``reports`` reports came."""
+        if self.covered is None:
+            self.covered = since - 1
+        if frame <= self.covered:
+            return  # a status already covered (sent again, or before a restart)
+        self.waiting[since] = Claim(since, frame, reports)
+        while self.covered + 1 in self.waiting:
+            claim = self.waiting.pop(self.covered + 1)
+            self.claims.append(claim)
+            self.covered = claim.frame
+
+    def covers(self, frame: int) -> bool:
+        """Whether everything this agent sent of the frames up to ``frame`` has come."""
+        if self.covered is None or self.covered < frame:
+            return False
+        self.claims = [c for c in self.claims if not self._met(c)]
+        return all(c.since > frame for c in self.claims)
+
+    def _met(self, c: Claim) -> bool:
+        return sum(n for f, n in self.received.items() if c.since <= f <= c.frame) >= c.reports
+
+    def forget_before(self, frame: int) -> None:
+        """Drop the report counts of frames before ``frame`` that no claim still needs."""
+        oldest = min((c.since for c in self.claims), default=frame)
+        for f in [f for f in self.received if f < min(frame, oldest)]:
+            del self.received[f]
+
+
+@dataclass
+class Held:
+    """Messages from the agents held until the tick that hears their frame."""
+
+    _heap: list[tuple[int, int, str, int, str, Any]] = field(default_factory=list)
+    _order: itertools.count = field(default_factory=itertools.count)
+
+    def add(self, frame: int, kind: str, sender: str, key: str, msg: Any) -> None:
+        heapq.heappush(self._heap, (frame, KINDS.index(kind), sender, next(self._order),
+                                    key, msg))
+
+    def take(self, before: int) -> list[tuple[str, str, Any]]:
+        """(kind, key, message) of every message of the frames before ``before``, ordered by
+        frame, then kind (``KINDS``), then sender (then arrival, among copies of one)."""
+        out = []
+        while self._heap and self._heap[0][0] < before:
+            _frame, kind, _sender, _n, key, msg = heapq.heappop(self._heap)
+            out.append((KINDS[kind], key, msg))
+        return out
+
+    def __len__(self) -> int:
+        return len(self._heap)
