@@ -45,6 +45,9 @@ class BusConfig:
     listen: tuple[str, ...] = ()
     connect: tuple[str, ...] = ()
     config_file: Path | None = None
+    # wall s a reliable (blocking) publisher may wait for room in its transmit queue before
+    # zenoh closes the link, losing what is in flight; None: zenoh's own (5 s)
+    block_wait_s: float | None = None
 
 
 def add_bus_arguments(parser: argparse.ArgumentParser) -> None:
@@ -81,6 +84,9 @@ def zenoh_config(cfg: BusConfig) -> zenoh.Config:
         conf.insert_json5("connect/exit_on_failure", "false")
         conf.insert_json5("connect/timeout_ms", "-1")
         conf.insert_json5("connect/retry", json.dumps(RETRY))
+    if cfg.block_wait_s is not None:
+        conf.insert_json5("transport/link/tx/queue/congestion_control/block/wait_before_close",
+                          json.dumps(round(cfg.block_wait_s * 1e6)))  # [µs]
     return conf
 
 

@@ -6,9 +6,13 @@ by its sim-time stamp: ``--speed`` sim seconds per wall second, 0 for as fast as
 them. With ``--wait-for ROLE`` it first waits until a process of that role (e.g. the recorder
 of the replay) is on the bus. Payloads go out unchanged, valid or not, as they were carried.
 
-Closing a session drops what its transmit queue still holds, so the replayer keeps its session
-open after the last message: with ``--hold`` until it is stopped (the caller stops it once the
-receiver has heard everything, as ``scripts/replay.py`` does), else for ``LINGER_S``.
+Nothing is dropped on the way: the publishers block when the transmit queue is full (the bus's
+reliable publishers), for as long as the receivers take (``BLOCK_WAIT_S``; zenoh's own limit,
+5 s, would close the link and lose what is in flight when a loaded receiver stalls), so at any
+speed the replayer goes no faster than the slowest subscriber. Closing a session drops what its
+transmit queue still holds, so the replayer keeps its session open after the last message: with
+``--hold`` until it is stopped (the caller stops it once the receiver has recorded everything,
+as ``scripts/replay.py`` does), else for ``LINGER_S``.
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ import argparse
 import logging
 import sys
 import threading
+from dataclasses import replace
 from pathlib import Path
 
 from common.bus import Bus, BusConfig, Publisher, add_bus_arguments, bus_config_from_args
@@ -29,6 +34,7 @@ log = logging.getLogger("replay")
 
 WAIT_S = 20.0
 LINGER_S = 3.0  # wall s the session stays open after the last message (0.5 s lost some)
+BLOCK_WAIT_S = 3600.0  # wall s a put may block on a full transmit queue before zenoh gives up
 SENT = "replay: sent every message"  # logged once the last message is handed to the bus
 PROGRESS_EVERY = 10_000  # messages
 
@@ -59,7 +65,7 @@ def replay(messages: list[Recorded], bus: Bus, old: Keys, speed: float,
             if ahead > 0 and stop.wait(ahead):
                 break
         if key not in pubs:
-            pubs[key] = bus.publisher(key)
+            pubs[key] = bus.publisher(key, reliable=True)  # blocks, never drops
         pubs[key].put_raw(m.payload)
         sent += 1
         if sent % PROGRESS_EVERY == 0:
@@ -92,7 +98,7 @@ def run(recording: Path, mission: str | None, speed: float, bus_cfg: BusConfig,
     log.info("%s: %d messages%s, mission %s as %s, speed %s", recording, len(rec.messages),
              "" if rec.complete else " (cut short)", old.mission, new.mission,
              speed or "as fast as possible")
-    with Bus(bus_cfg, new, "replay") as bus:
+    with Bus(replace(bus_cfg, block_wait_s=BLOCK_WAIT_S), new, "replay") as bus:
         if wait_role and not wait_for(bus, wait_role, stop, clock=clock):
             log.error("no %s on the bus after %.0f s", wait_role, WAIT_S)
             return EXIT_FAILED

@@ -3,27 +3,35 @@
 Run through ``scripts/replay.sh RUN_DIR`` (``python -m scripts.replay``). Starts, as separate
 processes on loopback, a recorder (into ``--out``, by default ``RUN_DIR/replay``), the dashboard
 (unless ``--no-dashboard``) and the replayer, which feeds ``RUN_DIR/recording.mcap`` back at
-``--speed`` under the mission name ``<name>-replay``. When it is done and the recorder has
-written what it heard, the new recording is read back and checked against the source: every
-recorded message must have come back over the bus, on its key, with its payload
-(``check_replay``); the ground coverage is made again from the replayed drone states
-(``replay_report.json``, next to the figures), to compare with the run's own ``report.json``.
+``--speed`` under the mission name ``<name>-replay``. The replayer's publishers block rather
+than drop (back-pressure, at any speed), and its session stays open until the replay's recording
+holds every message it sent (closing it earlier would drop its transmit queue), or until the
+recording stops growing for ``STALL_S``. The new recording is then read back and checked
+against the source: every recorded message must have come back over the bus, on its key, with
+its payload (``check_replay``); the ground coverage is made again from the replayed drone states
+(``replay_report.json``, next to the figures) and must equal the run's own ``report.json``'s.
 
-Exit status: 0 every message came back; 1 a process failed, or messages are missing (named per
-key on standard error, with where the replayed recording ends); 2 a bad option; 130
-interrupted.
+Exit status: 0 every message came back (and the coverage is the run's); 1 a process failed,
+messages are missing (named per key on standard error, with where the replayed recording ends)
+or the coverage differs from the run's report; 2 a bad option; 130 interrupted.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import signal
+import struct
 import sys
 import time
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
+
+from mcap.opcode import Opcode
+from mcap.stream_reader import MAGIC_SIZE
 
 from common.bus_layout import Layout, bus_args, free_port
 from common.files import write_json
@@ -45,8 +53,11 @@ from world.coverage import GroundCoverage
 from world.forest import Forest, mission_forest
 
 ROOT = Path(__file__).resolve().parent.parent
-QUIET_S = 1.0  # wall s without the replay's recording growing: the recorder has caught up
-CATCH_UP_S = 60.0  # wall s at most to wait for that after the replayer is done
+STALL_S = 30.0  # wall s without a message recorded before the replay gives up on the rest
+POLL_S = 0.2  # wall s between looks at the replay's recording
+RECORD_HEADER = struct.Struct("<BQ")  # an MCAP record: opcode, length of what follows
+COVERAGE_FIELDS = ("area_fraction", "free_area_m2", "seen_area_m2", "overlap_area_m2")
+COVERAGE_TOL = 1e-9  # the same states give the same figures: any difference is a loss
 
 
 @dataclass
@@ -109,6 +120,36 @@ def check_replay(source: Recording, replayed: Recording, old: str, new: str) -> 
                        max((m.sim_time_s for m in replayed.messages), default=0.0))
 
 
+class RecordedCount:
+    """How many messages a recording being written holds so far: reads on from where it last
+    stopped, whole records only (the recorder writes unchunked and flushes record by record)."""
+
+    def __init__(self, path: Path) -> None:
+        self._path = path
+        self._offset = MAGIC_SIZE
+        self.messages = 0
+
+    def update(self) -> int:
+        """Count the message records written since the last call; return the total so far."""
+        try:
+            with self._path.open("rb") as f:
+                f.seek(self._offset)
+                data = f.read()
+        except OSError:  # not created yet
+            return self.messages
+        at = 0
+        while at + RECORD_HEADER.size <= len(data):
+            opcode, length = RECORD_HEADER.unpack_from(data, at)
+            end = at + RECORD_HEADER.size + length
+            if end > len(data):
+                break  # the record is still being written
+            if opcode == Opcode.MESSAGE:
+                self.messages += 1
+            at = end
+        self._offset += at
+        return self.messages
+
+
 def wait_sent(sup: Supervisor, replayer: Child) -> int | None:
     """Wait until ``replayer`` has logged that it sent every message (None), or exited first
     (its exit status)."""
@@ -118,18 +159,20 @@ def wait_sent(sup: Supervisor, replayer: Child) -> int | None:
     return None
 
 
-def wait_written(path: Path, quiet_s: float = QUIET_S, limit_s: float = CATCH_UP_S) -> None:
-    """Wait until ``path`` (a recording, flushed record by record) has not grown for
-    ``quiet_s`` wall s, at most ``limit_s``: the recorder has written what it heard."""
-    deadline = time.monotonic() + limit_s
-    size, since = -1, time.monotonic()
-    while time.monotonic() < deadline:
-        now_size = path.stat().st_size if path.exists() else -1
-        if now_size != size:
-            size, since = now_size, time.monotonic()
-        elif time.monotonic() - since >= quiet_s:
-            return
-        time.sleep(0.1)
+def wait_recorded(path: Path, expected: int, alive: Callable[[], bool],
+                  stall_s: float = STALL_S, poll_s: float = POLL_S) -> int:
+    """Wait until the recording at ``path`` holds ``expected`` messages, while ``alive()``
+    (the processes the messages go through still run); give up when the recording has not
+    grown for ``stall_s`` wall s. Return how many it holds."""
+    count = RecordedCount(path)
+    seen, since = -1, time.monotonic()
+    while (n := count.update()) < expected and alive():
+        if n != seen:
+            seen, since = n, time.monotonic()
+        elif time.monotonic() - since >= stall_s:
+            break
+        time.sleep(poll_s)
+    return n
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
@@ -165,6 +208,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"replay: error: {source}: {exc}", file=sys.stderr)
         return EXIT_USAGE
     name = args.mission or f"{cfg.name[:57]}-replay"
+    old_keys, new_keys = Keys(cfg.name), Keys(name)
+    expected = sum(moved(m.key, old_keys, new_keys) is not None for m in recording.messages)
     out = args.out or args.run_dir / "replay"
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -201,10 +246,13 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"replay: the recorder did not start; see {child.log}\n{tail(child.log)}",
                       file=sys.stderr)
                 return EXIT_FAILED
-        replayer = children[-1]
+        replayer, recorder = children[-1], children[0]
         code = wait_sent(sup, replayer)
         if code is None:  # every message handed to the bus; its session drains while open
-            wait_written(out / RECORDING)  # until the recorder has written what it heard
+            # the replayer's session stays open (closing it would drop its transmit queue)
+            # until the recorder has written every message it sent, or stopped getting them
+            wait_recorded(out / RECORDING, expected,
+                          lambda: replayer.poll() is None and recorder.poll() is None)
             sup.stop(replayer)
             code = replayer.poll()
         if code != EXIT_OK:
@@ -242,33 +290,53 @@ def draw_replay_figures(out: Path, log: MissionLog, seen: GroundCoverage,
     return [f.name for f in figures]
 
 
+def run_coverage(run_dir: Path) -> dict | None:
+    """The ``COVERAGE_FIELDS`` of the run's own ``report.json`` (None without one)."""
+    original = run_dir / "report.json"
+    if not original.exists():
+        return None
+    coverage = json.loads(original.read_text()).get("coverage", {})
+    return {f: coverage[f] for f in COVERAGE_FIELDS if f in coverage} or None
+
+
+def coverage_differences(replayed: dict, run: dict) -> dict[str, tuple[float, float]]:
+    """The coverage figures the replay's (``replayed``) and the run's report's (``run``) do
+    not agree on: field -> (replay's, run's)."""
+    return {f: (replayed[f], run[f]) for f in COVERAGE_FIELDS if f in replayed and f in run
+            and not math.isclose(replayed[f], run[f], rel_tol=0.0, abs_tol=COVERAGE_TOL)}
+
+
 def write_replay_report(run_dir: Path, out: Path, source: Recording) -> int:
     """Read the replay's own recording back, check it against ``source`` (``check_replay``)
-    and judge the coverage it shows; ``EXIT_FAILED``, said on standard error, when messages
-    are missing."""
+    and its coverage against the run's ``report.json`` (when there is one);
+    ``EXIT_FAILED``, said on standard error, when messages are missing or the coverage
+    differs."""
     replayed = read_recording(out / RECORDING)
     log = read_log(replayed)
     check = check_replay(source, replayed, mission_config(source).name, log.cfg.name)
     forest = mission_forest(log.cfg)
     seen = replay_coverage(log, forest)
     coverage = replayed_coverage_figures(log, seen)
+    was = run_coverage(run_dir)
+    differs = coverage_differences(coverage, was) if was is not None else {}
     report = {"source": str(run_dir), "source_messages": len(source.messages),
               "replayed_messages": len(replayed.messages), "invalid_messages": log.invalid,
-              "check": check.record(), "coverage": coverage,
+              "check": check.record(), "coverage": coverage, "run_coverage": was,
+              "coverage_matches": None if was is None else not differs,
               "figures": draw_replay_figures(out, log, seen, forest)}
     write_json(out / "replay_report.json", report)
     line = (f"replay: {check.came_back} of {check.expected} messages came back over the "
             f"bus; coverage {100 * coverage['area_fraction']:.2f} %")
-    original = run_dir / "report.json"
-    if original.exists():
-        was = json.loads(original.read_text()).get("coverage", {}).get("area_fraction")
-        if was is not None:
-            line += f" (the run's report: {100 * was:.2f} %)"
+    if was is not None and "area_fraction" in was:
+        line += f" (the run's report: {100 * was['area_fraction']:.2f} %)"
     print(f"{line}; report in {out / 'replay_report.json'}", flush=True)
-    if not check.complete:
-        print(f"replay: error: {check.problem()}", file=sys.stderr, flush=True)
-        return EXIT_FAILED
-    return EXIT_OK
+    problems = [check.problem()] if not check.complete else []
+    if differs:
+        problems.append("the replay's coverage differs from the run's report: " + ", ".join(
+            f"{f} {mine} against {theirs}" for f, (mine, theirs) in differs.items()))
+    for problem in problems:
+        print(f"replay: error: {problem}", file=sys.stderr, flush=True)
+    return EXIT_FAILED if problems else EXIT_OK
 
 
 if __name__ == "__main__":

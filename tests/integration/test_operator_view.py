@@ -67,6 +67,8 @@ def test_a_replay_over_the_bus_reproduces_the_reported_coverage(repo_root: Path,
     replayed = json.loads((out / "replay_report.json").read_text())
     report = json.loads((run_dir / "report.json").read_text())
     assert replayed["replayed_messages"] == replayed["source_messages"] > 10_000
+    assert replayed["check"]["complete"] and not replayed["check"]["extra"]
+    assert replayed["coverage_matches"] is True
     assert replayed["coverage"]["area_fraction"] == pytest.approx(
         report["coverage"]["area_fraction"], abs=1e-9)
     assert replayed["coverage"]["seen_area_m2"] == report["coverage"]["seen_area_m2"]
