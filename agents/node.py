@@ -37,6 +37,7 @@ from agents.reports import (
     status_key,
 )
 from agents.validation import (
+    FRAME_SLACK,
     coverage_cells,
     scan_problem,
     seq_problem,
@@ -46,7 +47,7 @@ from agents.validation import (
     task_problem,
 )
 from common.bus import Bus
-from common.clock import WALL_CLOCK, WORLD_GRACE_S, Clock
+from common.clock import MAX_RTF, WALL_CLOCK, WORLD_GRACE_S, Clock
 from common.config import MissionConfig
 from common.control import Kinematics, PidState, control_step
 from common.grid import GridGeometry
@@ -136,6 +137,7 @@ class AgentNode:
         self.coordinator_responsive = True  # it ticked or beat in time when last waited for
         self._coordinator_heard = -float("inf")  # wall time of its newest tick or beat
         self._world_heard = clock()  # wall time of the world's newest state or beat
+        self._answered_wall = clock()  # wall time this agent last answered a frame
         self._waiting_since: tuple[int, float] | None = None  # (frame, wall s) not yet due
         self._ticked = False  # a tick came: the phase follows the ticks
         self._since = 0  # the first frame the next status's report count covers
@@ -203,6 +205,7 @@ class AgentNode:
         if state.frame <= self.last_frame:
             return  # an old frame: already answered a newer one
         self.last_frame = state.frame
+        self._answered_wall = self.wall_clock()
         kin = Kinematics.from_state(state.position, state.orientation, state.velocity,
                                     state.angular_velocity)
         if self._map_dirty and state.sim_time >= self._next_inflate:
@@ -350,8 +353,9 @@ class AgentNode:
         if missing is not None:
             if self._waiting_since is None or self._waiting_since[0] != frame:
                 self._waiting_since = (frame, self.wall_clock())
-            if self.wall_clock() - self._waiting_since[1] < INPUT_WAIT_S:
-                return None
+            if missing.startswith("tick") or (
+                    self.wall_clock() - self._waiting_since[1] < INPUT_WAIT_S):
+                return None  # (the coordinator is alive: ``_still_synced``)
             self.note_nondeterminism(f"answered frame {frame} without {missing} after "
                                      f"{INPUT_WAIT_S:g} s")
         self._waiting_since = None
@@ -408,17 +412,34 @@ class AgentNode:
             self._state_wall = self._world_heard = self.wall_clock()
             if msg.frame > self.last_frame:
                 self.inputs.add(msg)
-        elif isinstance(msg, LidarScan | PersonSighting | Task):
-            self.inputs.add(msg)
+        elif isinstance(msg, LidarScan | PersonSighting):
+            if msg.frame <= self.last_frame:  # late: its frame is answered, report it now
+                if isinstance(msg, LidarScan):
+                    self.report_scan(msg)
+                else:
+                    self.report_person(msg)
+            elif msg.frame > self._reach():
+                kind = "scan" if isinstance(msg, LidarScan) else "sighting"
+                key = (self.bus.keys.drone_scan if kind == "scan"
+                       else self.bus.keys.drone_sighting)(self.drone_id)
+                self.bus.reject(kind, key, f"frame {msg.frame} is far ahead of the states")
+            else:
+                self.inputs.add(msg)
+        elif isinstance(msg, Task):
+            if msg.frame > self._reach():
+                self.bus.reject("task", self.bus.keys.drone_task(self.drone_id),
+                                f"frame {msg.frame} is too far ahead")
+            else:
+                self.inputs.add(msg)
         elif isinstance(msg, MapUpdate):
             self._guard(self._file_update, msg)
         elif isinstance(msg, Tick):
             self._coordinator_heard = self.wall_clock()
             self.coordinator_responsive = True
-            problem = tick_fault(msg, max(self.newest_frame, 0))
+            problem = tick_fault(msg, self._reach())
             if problem is not None:
                 self.bus.reject("tick", self.bus.keys.mission_tick, problem)
-            elif msg.frame > self.last_frame:
+            elif msg.frame > self.last_frame and self.coordinator_present:
                 self._ticked = True
                 self.inputs.add(msg)
                 if MissionPhase(msg.phase).final and self.final_frame is None:
@@ -439,6 +460,14 @@ class AgentNode:
             self._on_coordinator(msg.present)
         elif isinstance(msg, Presence):
             self.world_gone_at = None if msg.present else self.wall_clock()
+
+    def _reach(self) -> int:
+        """The furthest frame an input from the world or the coordinator can be stamped with
+        now: as far as the world can have flown since this agent last answered a frame (it
+        may have been stopped, the world going on without it), at least a second's worth."""
+        since = max(self.wall_clock() - self._answered_wall, 1.0)
+        return (max(self.newest_frame, self.last_frame) + FRAME_SLACK
+                + int(MAX_RTF * self.cfg.sim.frame_hz * since))
 
     def _waiting(self) -> contextlib.AbstractContextManager[None]:
         return contextlib.nullcontext() if self.heartbeat is None else self.heartbeat.waiting()
@@ -479,6 +508,7 @@ class AgentNode:
             return self._fly(stop)
         finally:
             self.heartbeat.close()
+            self.heartbeat = None  # the loop's thread is done: its CPU clock is gone
             self._token.undeclare()
 
     def _await_coordinator(self, stop: threading.Event) -> None:

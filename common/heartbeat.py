@@ -41,6 +41,7 @@ class Heartbeat:
         self._seen = (-1, math.nan)  # (progress, CPU s) at the last look
         self._step_began = self._cpu()  # CPU s at the last point of progress
         self._stop = threading.Event()
+        self._lock = threading.Lock()  # beats come from the loop and from the thread
         self._thread = threading.Thread(target=self._run, name=f"beat-{node_id}", daemon=True)
         self._thread.start()
 
@@ -67,7 +68,8 @@ class Heartbeat:
     def beat(self) -> None:
         """Beat now (when the loop begins to wait for another process, so that it hears at
         once how far this one got)."""
-        self._pub.put(Beat(self._node_id, self.frame))
+        with self._lock:
+            self._pub.put(Beat(self._node_id, self.frame))
 
     def alive(self) -> bool:
         """Whether the loop did something since the last look (see the module's docstring)."""

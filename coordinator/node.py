@@ -110,6 +110,7 @@ class CoordinatorNode:
         self.nondeterminism: list[dict] = []  # what a wall-clock bound decided: sim s, why
         self.ledgers = {d: Ledger(None if recover else -1) for d in cfg.all_drone_ids}
         self.held = Held()  # the agents' messages until the tick that hears their frame
+        self._last_report: dict[str, float] = {}  # sim s of each drone's newest report held
         self.silent: set[str] = set()  # agents the world stopped waiting for
         self.world_frame = -1  # the newest frame the world's beats or events told of
         self.next_tick = 0  # the tick to decide next
@@ -268,17 +269,29 @@ class CoordinatorNode:
                                 tuple(tasks[d] for d in drones)))
 
     def _hold(self, key: str, msg: ObstacleReport | PersonReport | AgentStatus) -> None:
-        """Hold an agent's message for the tick that hears its frame; count it first."""
-        kind = ("report" if isinstance(msg, ObstacleReport) else
-                "person" if isinstance(msg, PersonReport) else "status")
+        """Count an agent's message in its ledger, check it, and hold it for the tick that
+        hears its frame."""
         ledger = self.ledgers.get(msg.sender)
-        if ledger is None:  # (the codec checked the sender against the key)
-            self.bus.reject(kind, key, "no such drone in this mission")
-            return
-        if isinstance(msg, AgentStatus):
-            ledger.status(msg.since, msg.frame, msg.reports)
+        if isinstance(msg, ObstacleReport):
+            kind, counter = "report", "obstacles"
+            problem = obstacles_problem(self.cfg, msg, self._now(),
+                                        self._last_report.get(msg.sender))
+        elif isinstance(msg, PersonReport):
+            kind, counter = "person", "person"
+            problem = person_problem(self.cfg, msg, self._now())
         else:
-            ledger.report(msg.frame)
+            kind, counter = "status", "status"
+            problem = status_problem(self.cfg, msg, self._now())
+        if ledger is not None:  # a drone of the mission sent it (the codec checked the key)
+            if isinstance(msg, AgentStatus):
+                ledger.status(msg.since, msg.frame, msg.reports)
+            else:
+                ledger.report(msg.frame)
+        if problem is not None:
+            self.bus.reject(counter, key, problem)
+            return
+        if isinstance(msg, ObstacleReport):
+            self._last_report[msg.sender] = msg.sim_time
         self.held.add(msg.frame, kind, msg.sender, key, msg)
 
     def _on_world_beat(self, key: str, beat: Beat) -> None:
@@ -296,12 +309,8 @@ class CoordinatorNode:
         self._updates.put(update)
         return update
 
-    def _on_report(self, key: str, report: ObstacleReport) -> None:
+    def _on_report(self, _key: str, report: ObstacleReport) -> None:
         s = self.state
-        if problem := obstacles_problem(self.cfg, report, self._now(),
-                                        s.last_report.get(report.sender)):
-            self.bus.reject("obstacles", key, problem)
-            return
         t0 = time.perf_counter()  # a measurement of the merge's cost, not a clock of the node
         s.merge(report, self.clock())
         self.merge_s.append(time.perf_counter() - t0)
@@ -349,17 +358,12 @@ class CoordinatorNode:
     def _on_world_alive(self, _node: str, up: bool) -> None:
         self.world_gone_at = None if up else self.clock()
 
-    def _on_person(self, key: str, report: PersonReport) -> None:
+    def _on_person(self, _key: str, report: PersonReport) -> None:
         d = self.state.dispatcher
-        if problem := person_problem(self.cfg, report, self._now()):
-            self.bus.reject("person", key, problem)
-        elif not (d.phase.final or d.phase is MissionPhase.WAITING):
+        if not (d.phase.final or d.phase is MissionPhase.WAITING):
             d.on_person(report, self.state.sim_time)
 
-    def _on_status(self, key: str, status: AgentStatus) -> None:
-        if problem := status_problem(self.cfg, status, self._now()):
-            self.bus.reject("status", key, problem)
-            return
+    def _on_status(self, _key: str, status: AgentStatus) -> None:
         if self.dispatch:
             self.state.dispatcher.on_status(status, self.state.sim_time)
 
@@ -438,9 +442,14 @@ class CoordinatorNode:
         mission is aborted."""
         self.heartbeat = heartbeat = Heartbeat(self.bus, COORDINATOR)
         try:
-            return self._run(stop, heartbeat)
+            lost = self._run(stop, heartbeat)
         finally:
             heartbeat.close()
+            self.heartbeat = None  # the loop's thread may end: its CPU clock with it
+        if self.run_dir is not None:  # once nothing is sent any more (the beats counted too)
+            write_map(self.run_dir / "map.npz", self.state.map.grid)
+            write_json(self.run_dir / "coordinator_results.json", self.results())
+        return lost
 
     def _run(self, stop: threading.Event, heartbeat: Heartbeat) -> bool:
         final_since: float | None = None
@@ -464,9 +473,6 @@ class CoordinatorNode:
         self.step(0.0)
         if self.journal is not None:
             self.journal.close()
-        if self.run_dir is not None:
-            write_map(self.run_dir / "map.npz", self.state.map.grid)
-            write_json(self.run_dir / "coordinator_results.json", self.results())
         return lost
 
     def results(self) -> dict[str, Any]:

@@ -50,11 +50,11 @@ from common.messages import (
     MapUpdate,
     MissionStatus,
     ObstacleReport,
-    PackageDrop,
     PersonReport,
     PersonSighting,
     RotorCommand,
     Task,
+    Tick,
     WorldEvent,
 )
 
@@ -90,7 +90,7 @@ class Context:
 # key kind -> (message class, key of a drone or of the mission); who subscribes in the comment
 KEY_KINDS: dict[str, tuple[type, Callable[[Keys, str], str]]] = {
     "cmd": (RotorCommand, lambda k, d: k.drone_cmd(d)),  # world
-    "drop": (PackageDrop, lambda k, d: k.drone_drop(d)),  # world
+    "tick": (Tick, lambda k, _d: k.mission_tick),  # world, agents
     "mission_status": (MissionStatus, lambda k, _d: k.mission_status),  # world, agents
     "state": (DroneState, lambda k, d: k.drone_state(d)),  # agent
     "scan": (LidarScan, lambda k, d: k.drone_scan(d)),  # agent
@@ -102,7 +102,7 @@ KEY_KINDS: dict[str, tuple[type, Callable[[Keys, str], str]]] = {
     "status": (AgentStatus, lambda k, d: k.drone_status(d)),  # coordinator
     "world_event": (WorldEvent, lambda k, _d: k.world_event),  # coordinator
 }
-MISSION_KINDS = ("mission_status", "map_update", "world_event")  # one key per mission
+MISSION_KINDS = ("mission_status", "tick", "map_update", "world_event")  # one key per mission
 
 GENERIC = ("bytes", "truncated", "wrong_type", "non_finite", "schema", "fields")
 DOMAIN = ("future", "past", "outside", "huge", "sender", "bad_id")
@@ -119,8 +119,9 @@ def template(key_kind: str, drone: str = "d1", ctx: Context = Context(), frame: 
     mid = (ctx.width_m / 2, ctx.height_m / 2)
     if key_kind == "cmd":
         return RotorCommand(drone, frame, (15000.0,) * 4)
-    if key_kind == "drop":
-        return PackageDrop(drone, frame)
+    if key_kind == "tick":
+        return Tick(COORDINATOR, (frame // 4 + 1) * 4, frame * ctx.frame_dt, "scanning", 0, (),
+                    ())
     if key_kind == "mission_status":
         return MissionStatus(COORDINATOR, t, "scanning", ctx.cells, 0, 0, "", bytes(ctx.cells),
                              (), (), 0, 0)
@@ -258,6 +259,8 @@ def domain_payload(rng: np.random.Generator, kind: str, key_kind: str, drone: st
             return encode(changed(msg, drone_id=bad))
         if key_kind == "mission_status":
             return encode(changed(msg, drones=(bad,), drone_cells=(0,)))
+        if key_kind == "tick":
+            return encode(changed(msg, drones=(bad,), tasks=(1,)))
         if key_kind == "world_event":
             return encode(changed(msg, drone_id=bad))
         return encode(changed(msg, sender=bad))
@@ -270,14 +273,15 @@ def domain_payload(rng: np.random.Generator, kind: str, key_kind: str, drone: st
             rpm = float(rng.choice([-1.0, 1.0]) * rng.uniform(1e5 + 1, 1e9))
             return encode(changed(msg, rpm=(rpm, 15000.0, 15000.0, 15000.0)))
         return encode(changed(msg, rpm=(15000.0,) * many))  # huge
-    if key_kind == "drop":
+    if key_kind == "tick":
         if kind == "future":
-            return encode(changed(msg, frame=far))
+            return encode(changed(msg, frame=far * 4))
         if kind == "past":
-            return encode(changed(msg, frame=int(rng.integers(0, 3))))
-        if kind == "outside":
             return encode(changed(msg, frame=-int(rng.integers(1, 2**40))))
-        return _pack({**_body(msg), "padding": bytes(many)})  # huge
+        if kind == "outside":
+            return encode(changed(msg, frame=msg.frame + int(rng.integers(1, 4))))
+        return encode(changed(msg, drones=tuple(f"d{i}" for i in range(many)),  # huge
+                              tasks=(1,) * many))
     if key_kind == "mission_status":
         if kind == "future":
             phase = str(rng.choice(["scanning", "complete", "aborted"]))

@@ -430,7 +430,13 @@ class WorldNode:
         try:
             self._run(stop)
         finally:
+            self._stop_beating()
+        self._write_results()
+
+    def _stop_beating(self) -> None:
+        if self.heartbeat is not None:
             self.heartbeat.close()
+            self.heartbeat = None  # the loop's thread may end: its CPU clock with it
 
     def _run(self, stop: threading.Event) -> None:
         self.wait_for_agents(stop)
@@ -448,6 +454,9 @@ class WorldNode:
                 if ahead > 0:
                     stop.wait(ahead)
         self.event(EventKind.STOPPED, detail=f"at {self.sim_time:.2f} s sim time")
+
+    def _write_results(self) -> None:
+        """``world_results.json``, once nothing is sent any more (the beats counted too)."""
         if self.run_dir is not None and self.perception is not None:
             self.perception.save_arrays(self.run_dir)
             results = {"sim_time_s": self.sim_time, "frames": self.frame,

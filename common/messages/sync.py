@@ -10,6 +10,8 @@ from common.keys import valid_name
 from common.messages.fields import COORDINATOR, check_frame, check_sender, check_time
 from common.messages.mission import MissionPhase
 
+MAX_DRONES = 1000  # drones a tick may count tasks for (a mission has at most 80)
+
 
 @dataclass(frozen=True, slots=True)
 class Tick:
@@ -37,6 +39,8 @@ class Tick:
         MissionPhase(self.phase)
         if self.map_seq < 0:
             raise ValueError(f"map_seq {self.map_seq} < 0")
+        if len(self.drones) > MAX_DRONES:
+            raise ValueError(f"{len(self.drones)} drones, more than {MAX_DRONES}")
         if len(self.drones) != len(self.tasks) or any(not valid_name(d) for d in self.drones):
             raise ValueError("drones and tasks differ in length or hold a bad id")
         if any(n < 1 for n in self.tasks):

@@ -12,7 +12,8 @@ from agents.node import AgentNode, Outcome
 from common.bus import Bus
 from common.config import MissionConfig
 from common.layout import launch_positions
-from common.messages import DroneState, Vec3, WorldEvent
+from common.messages import WORLD, Beat, DroneState, Vec3, WorldEvent
+from common.ticks import TICK_FRAMES
 from coordinator.node import CoordinatorNode
 from world.forest import Forest
 from world.node import WorldNode
@@ -52,6 +53,19 @@ class Flight:
     final: list[BodyState]
     agents: dict[str, AgentNode]
     coordinator: CoordinatorNode | None
+
+
+class WorldPace:
+    """Plays the world's heartbeat for a coordinator no agent paces: each ``beat`` says the
+    world got ``TICK_FRAMES`` frames further, so the coordinator decides one more tick."""
+
+    def __init__(self, bus: Bus, frame: int = 0) -> None:
+        self._pub = bus.publisher(bus.keys.beat(WORLD))
+        self.frame = frame
+
+    def beat(self) -> None:
+        self.frame += TICK_FRAMES
+        self._pub.put(Beat(WORLD, self.frame))
 
 
 def start_thread(target: Callable[[], object]) -> tuple[threading.Thread, list[object]]:
@@ -97,4 +111,4 @@ def fly_agents(cfg: MissionConfig, make_bus: Callable[[str], Bus], targets: dict
     return Flight(world, observer, outcomes, final, agents, coord)
 
 
-__all__ = ["Flight", "Observer", "Outcome", "fly_agents", "start_thread"]
+__all__ = ["Flight", "Observer", "Outcome", "WorldPace", "fly_agents", "start_thread"]

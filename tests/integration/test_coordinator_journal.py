@@ -12,6 +12,7 @@ from common.config import load_config
 from common.grid import CellStatus
 from common.messages import AgentStatus, ObstacleReport, PersonReport
 from coordinator.node import CoordinatorNode
+from tests.integration.harness import WorldPace
 
 
 class ManualClock:
@@ -33,7 +34,8 @@ def wait_until(condition, timeout: float = 5.0) -> None:
 def test_a_new_coordinator_recovers_what_the_crashed_one_knew(make_bus, mission,
                                                              tmp_path) -> None:
     cfg = load_config(None, {"name": mission, "drones": 1, "rescuers": 0,
-                             "forest.width_m": 12.0, "forest.height_m": 12.0})
+                             "forest.width_m": 12.0, "forest.height_m": 12.0,
+                             "sim.startup_timeout_s": 0.0})
     journal = tmp_path / "journal"
     first = CoordinatorNode(cfg, make_bus("coordinator"), journal=journal, clock=ManualClock())
     agent = make_bus("agent")
@@ -50,11 +52,12 @@ def test_a_new_coordinator_recovers_what_the_crashed_one_knew(make_bus, mission,
     pubs[keys.drone_status("d1")].put(encode(AgentStatus(
         "d1", 96, 2.0, "flying", (0.0, 0.0, 3.0), False, "", track.assignment, 3, (), 0)))
     pubs[keys.drone_person("d1")].put(encode(PersonReport("d1", 96, 2.0, (7.5, 7.5, 0.2))))
+    pace = WorldPace(agent)  # no agent is present: the world's beats pace the ticks
     deadline = time.monotonic() + 5.0
     while time.monotonic() < deadline and not (first.reports["d1"] and first.dispatcher.persons
                                                and first.state.map.seq):
+        pace.beat()
         first.step(0.05)
-        first.state.sim_time = max(first.sim_time, 2.5)  # past the map update's due time
     assert first.reports["d1"] == 1 and first.state.map.seq >= 1
     assert len(first.dispatcher.persons) == 1
     scanned = first.coverage.count(CellStatus.SCANNED)

@@ -36,6 +36,7 @@ from common.messages import (
     MAX_SIM_TIME,
     WORLD,
     AgentMode,
+    Beat,
     DroneState,
     MapSnapshot,
     MapUpdate,
@@ -209,10 +210,10 @@ def families(bus: Bus, spec: dict[str, tuple[list[str], str]]) -> dict:
     return out
 
 
-# --- the world: rotor commands, package drops, mission status --------------------------------
+# --- the world: rotor commands, the coordinator's ticks, mission status ----------------------
 
 WORLD_FAMILIES = {"cmd": (["d1", "r1", "ghost", "-1"], "cmd"),
-                  "drop": (["d1", "r1", "ghost"], "drop"),
+                  "tick": ([""], "tick"),
                   "mission_status": ([""], "mission")}
 
 
@@ -221,7 +222,7 @@ def world_rig(make_bus, mission):
     cfg = load_config(None, {**AREA, "name": mission})
     bus = make_bus("world")
     with Physics(cfg.drone, cfg.sim.physics_hz, launch_positions(cfg)) as physics:
-        world = WorldNode(cfg, bus, physics, cfg.all_drone_ids)
+        world = WorldNode(cfg, bus, physics, cfg.all_drone_ids, coordinator=True)
         loop = Loop(lambda: (world.step(), time.sleep(0.002)))
         rig = Rig(bus, loop.still_stepping, Attacker(make_bus("attacker")),
                   families(bus, WORLD_FAMILIES))
@@ -242,7 +243,7 @@ def world_held(world: WorldNode) -> tuple:
 
 @EXAMPLES
 @given(data=st.data())
-def test_the_world_refuses_and_counts_every_hostile_command_drop_and_status(world_rig,
+def test_the_world_refuses_and_counts_every_hostile_command_tick_and_status(world_rig,
                                                                             data) -> None:
     world, rig = world_rig
     before = world_held(world)
@@ -264,7 +265,8 @@ def test_a_flood_of_hostile_commands_leaves_the_world_stepping(world_rig) -> Non
 
 AGENT_FAMILIES = {"state": (["d1"], "state"), "scan": (["d1"], "scan"),
                   "sighting": (["d1"], "sighting"), "task": (["d1"], "task"),
-                  "map_update": ([""], "map"), "mission_status": ([""], "status")}
+                  "map_update": ([""], "map"), "mission_status": ([""], "status"),
+                  "tick": ([""], "tick")}
 FIRST_FRAME = 1000
 
 
@@ -289,7 +291,8 @@ class FakeWorld:
 
 @pytest.fixture
 def agent_rig(make_bus, mission):
-    cfg = load_config(None, {**AREA, "name": mission})
+    # no coordinator: the agent waits a second for one, then flies on its own
+    cfg = load_config(None, {**AREA, "name": mission, "sim.startup_timeout_s": 1.0})
     agent = AgentNode(cfg, make_bus("agent-d1"), "d1", None)
     stop = threading.Event()
     outcome: list[object] = []
@@ -386,6 +389,7 @@ COORD_FAMILIES = {"obstacles": (["d1", "r1"], "obstacles"),
                   "status": (["d1", "r1", "ghost"], "status"),
                   "world_event": ([""], "world_event")}
 SEED_TIME = 2.0  # sim s of the good reports every test starts from
+TICKED_FRAME = 100  # the world's beat says it got this far: the coordinator ticks up to here
 
 
 @pytest.fixture
@@ -400,6 +404,8 @@ def coordinator_rig(make_bus, mission):
     for d in ("d1", "r1"):  # a report of each: a report from before is from the past
         good = template("obstacles", d, CTX, frame=round(SEED_TIME / CTX.frame_dt))
         rig.attacker.put(coord.bus.keys.drone_obstacles(d), encode(good))
+    # no agent is present: the world's beat paces the ticks, which merge what they hear
+    rig.attacker.put(coord.bus.keys.beat(WORLD), encode(Beat(WORLD, TICKED_FRAME)))
     assert wait_until(lambda: coord.reports["d1"] == coord.reports["r1"] == 1)
     assert loop.still_stepping()
     time.sleep(0.1)  # the map update and the status those reports brought
@@ -425,7 +431,7 @@ def test_the_coordinator_refuses_and_counts_every_hostile_message(coordinator_ri
     before = coordinator_held(coord)
     rig.attack(rig.draw(data, 5, DOMAIN))
     assert coordinator_held(coord) == before
-    assert coord.dispatcher.persons == [] and coord.sim_time == SEED_TIME
+    assert coord.dispatcher.persons == [] and coord.sim_time == TICKED_FRAME * CTX.frame_dt
 
 
 def test_a_flood_of_hostile_reports_leaves_the_map_and_the_coverage_alone(

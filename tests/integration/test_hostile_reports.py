@@ -14,6 +14,7 @@ from common.codec import encode
 from common.config import load_config
 from common.messages import AgentStatus, ObstacleReport, PersonReport
 from coordinator.node import CoordinatorNode
+from tests.integration.harness import WorldPace
 
 
 def report(sender="d1", origin=(5.0, 5.0, 1.5), ends=((6.0, 5.0),), hits=(1,),
@@ -31,12 +32,15 @@ def wait_until(condition, timeout: float = 5.0) -> None:
 
 def test_hostile_reports_are_dropped_and_counted_and_the_map_is_unchanged(make_bus,
                                                                            mission) -> None:
-    cfg = load_config(None, {"name": mission, "forest.width_m": 10.0, "forest.height_m": 10.0})
+    cfg = load_config(None, {"name": mission, "forest.width_m": 10.0, "forest.height_m": 10.0,
+                             "sim.startup_timeout_s": 0.0})
     coord = CoordinatorNode(cfg, make_bus("coordinator"), dispatch=False)
     attacker = make_bus("attacker")
     keys = attacker.keys
     stop = threading.Event()
-    loop = threading.Thread(target=lambda: [coord.step(0.01) for _ in iter(stop.is_set, True)])
+    pace = WorldPace(attacker)  # no agent is present: the world's beats pace the ticks
+    loop = threading.Thread(target=lambda: [(pace.beat(), coord.step(0.01))
+                                            for _ in iter(stop.is_set, True)])
     loop.start()
     pub = attacker.session.declare_publisher(keys.drone_obstacles("d1"))
     wait_until(lambda: pub.matching_status.matching)
@@ -84,7 +88,8 @@ payloads = st.binary(max_size=200) | st.builds(
           suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(batch=st.lists(payloads, min_size=300, max_size=300))
 def test_random_payloads_never_reach_the_map(make_bus, mission, batch: list[bytes]) -> None:
-    cfg = load_config(None, {"name": mission, "forest.width_m": 10.0, "forest.height_m": 10.0})
+    cfg = load_config(None, {"name": mission, "forest.width_m": 10.0, "forest.height_m": 10.0,
+                             "sim.startup_timeout_s": 0.0})
     coord = CoordinatorNode(cfg, make_bus("coordinator"), dispatch=False)
     pub = make_bus("attacker").session.declare_publisher(coord.bus.keys.drone_obstacles("d1"))
     wait_until(lambda: pub.matching_status.matching)
@@ -123,7 +128,9 @@ def test_hostile_person_reports_and_statuses_leave_the_mission_untouched(make_bu
     assert sum(coord.bus.dropped.values()) == 5
     assert coord.dispatcher.persons == [] and coord.coverage.count(1) == 0
     persons.put(encode(good))  # and a good one still counts
+    pace = WorldPace(attacker)  # no agent is present: the world's beats pace the ticks
     deadline = time.monotonic() + 3.0
     while time.monotonic() < deadline and not coord.dispatcher.persons:
+        pace.beat()
         coord.step(0.01)
     assert len(coord.dispatcher.persons) == 1

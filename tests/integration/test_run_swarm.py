@@ -162,6 +162,9 @@ def test_a_stalled_scout_is_worked_around_and_taken_back_when_it_resumes(
     assert logged("d2 is back")
     report = json.loads((tmp_path / "report.json").read_text())
     assert report["outcome"] == "complete" and report["coverage"]["area_fraction"] >= 0.99
+    assert report["deterministic"] is False  # the world's wall-clock bound decided something
+    assert any(e["process"] == "world" and "agent d2 silent" in e["why"]
+               for e in report["nondeterminism"]), report["nondeterminism"]
 
 
 def test_with_the_rescue_drone_killed_on_its_way_a_scout_delivers_the_relief(

@@ -1,0 +1,45 @@
+"""The coordinator's side of the frame-stamping rule: a tick is decided only once every
+report and status of the frames it hears has come, and acts on them in a fixed order."""
+
+from __future__ import annotations
+
+from coordinator.ledger import Held, Ledger
+
+
+def test_a_frame_is_covered_once_the_status_chain_reaches_it_and_its_reports_came() -> None:
+    ledger = Ledger()
+    assert ledger.covers(-1) and not ledger.covers(3)
+    ledger.status(0, 3, reports=2)
+    assert not ledger.covers(3)  # two reports claimed, none came
+    ledger.report(1)
+    assert not ledger.covers(3)
+    ledger.report(3)
+    assert ledger.covers(3) and not ledger.covers(4)
+
+
+def test_a_status_beyond_a_gap_waits_for_the_one_before_it() -> None:
+    ledger = Ledger()
+    ledger.status(4, 7, reports=0)  # the status of frames 0-3 is still on its way
+    assert not ledger.covers(3) and not ledger.covers(7)
+    ledger.status(0, 3, reports=0)
+    assert ledger.covers(7)
+
+
+def test_after_a_restart_the_first_status_heard_starts_the_chain() -> None:
+    ledger = Ledger(covered=None)
+    assert not ledger.covers(-1)
+    ledger.status(400, 403, reports=1)
+    assert not ledger.covers(403)
+    ledger.report(402)
+    assert ledger.covers(403)
+
+
+def test_held_messages_come_out_by_frame_kind_and_sender_whatever_the_arrival() -> None:
+    held = Held()
+    held.add(5, "status", "d1", "k", "s5-d1")
+    held.add(5, "report", "d2", "k", "r5-d2")
+    held.add(9, "report", "d1", "k", "r9-d1")
+    held.add(5, "report", "d1", "k", "r5-d1")
+    held.add(4, "person", "d2", "k", "p4-d2")
+    assert [m for _, _, m in held.take(8)] == ["p4-d2", "r5-d1", "r5-d2", "s5-d1"]
+    assert len(held) == 1 and held.take(9) == [] and len(held.take(10)) == 1
