@@ -138,6 +138,7 @@ class AgentNode:
         self._coordinator_heard = -float("inf")  # wall time of its newest tick or beat
         self._world_heard = clock()  # wall time of the world's newest state or beat
         self._answered_wall = clock()  # wall time this agent last answered a frame
+        self._overruns = 0  # planning or following steps dropped past their bounds, so far
         self._waiting_since: tuple[int, float] | None = None  # (frame, wall s) not yet due
         self._ticked = False  # a tick came: the phase follows the ticks
         self._since = 0  # the first frame the next status's report count covers
@@ -217,6 +218,11 @@ class AgentNode:
             self.flight.update_map(check, plan)
         before = self.flight.mode
         sp = self.flight.update(state.sim_time, kin.position, kin.velocity, self.dt)
+        overruns = self.flight.record().overruns
+        if overruns > self._overruns:  # a bound on CPU time may have decided it: say so
+            self._overruns = overruns
+            self.note_nondeterminism("a planning or following step overran its own bound "
+                                     f"({overruns} so far)")
         if self.flight.mode is not before:
             log.info("%s: %s at %.2f s, position %s", self.drone_id, self.flight.mode.value,
                      state.sim_time, np.round(kin.position, 3))

@@ -67,9 +67,12 @@ class Ledger:
         return sum(n for f, n in self.received.items() if c.since <= f <= c.frame) >= c.reports
 
     def forget_before(self, frame: int) -> None:
-        """Drop the report counts of frames before ``frame`` that no claim still needs."""
-        oldest = min((c.since for c in self.claims), default=frame)
-        for f in [f for f in self.received if f < min(frame, oldest)]:
+        """Drop the report counts of frames before ``frame`` that no claim needs any more: not
+        those of a claim unmet, nor those beyond the chain (a status yet to come claims them,
+        as after the agent was stopped and caught up)."""
+        keep = min(frame, *(c.since for c in self.claims),
+                   -1 if self.covered is None else self.covered + 1)
+        for f in [f for f in self.received if f < keep]:
             del self.received[f]
 
 

@@ -34,6 +34,16 @@ def test_after_a_restart_the_first_status_heard_starts_the_chain() -> None:
     assert ledger.covers(403)
 
 
+def test_reports_ahead_of_the_chain_are_kept_until_a_status_claims_them() -> None:
+    ledger = Ledger()
+    ledger.status(0, 3, reports=0)
+    for frame in (10, 20):  # sent by an agent catching up; its status is still on its way
+        ledger.report(frame)
+    ledger.forget_before(100)  # the ticks went on without it meanwhile
+    ledger.status(4, 23, reports=2)
+    assert ledger.covers(23)
+
+
 def test_held_messages_come_out_by_frame_kind_and_sender_whatever_the_arrival() -> None:
     held = Held()
     held.add(5, "status", "d1", "k", "s5-d1")

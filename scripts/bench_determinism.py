@@ -1,0 +1,112 @@
+"""Same seed, same mission? Fly the default mission several times per seed and count the
+distinct results; and what determinism costs in speed, against another checkout.
+
+    python scripts/bench_determinism.py --seeds 0 1 2 --runs 3
+    python scripts/bench_determinism.py --seeds --base /tmp/base --rtf-runs 3 --rtf-seed 7
+
+Per seed: the number of distinct report digests (``report.json`` without ``timing``) and of
+recording digests (every key's payloads in order, heartbeats left out), the coverage-time
+spread [sim s] and whether every run said ``deterministic: true``
+(``scripts.analysis.fingerprint``). With ``--base TREE``: the default mission's real-time
+factor (``report.json``) of ``TREE`` (A) and of this checkout (B) in alternating runs,
+A, B, A, B, ..., and B / A. Runs go through ``python -P -m scripts.launch`` with each
+checkout first on ``PYTHONPATH``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+import uuid
+from pathlib import Path
+from typing import Any
+
+from scripts.analysis.fingerprint import recording_digests, report_digest
+
+ROOT = Path(__file__).resolve().parent.parent
+FLAGS = ("--no-dashboard", "--no-figures")
+
+
+def fly(tree: Path, seed: int, run_dir: Path) -> tuple[str, dict[str, Any]]:
+    """The default mission of ``seed`` flown by checkout ``tree``: its name and report."""
+    mission = f"b{uuid.uuid4().hex[:10]}"
+    env = {**os.environ, "PYTHONPATH": str(tree)}
+    proc = subprocess.run([sys.executable, "-P", "-m", "scripts.launch", *FLAGS, "--seed",
+                           str(seed), "--mission", mission, "--run-dir", str(run_dir)],
+                          cwd=tree, env=env, capture_output=True, text=True, timeout=1800)
+    if proc.returncode != 0:
+        raise RuntimeError(f"seed {seed} in {tree}: exit {proc.returncode}\n{proc.stderr[-2000:]}")
+    return mission, json.loads((run_dir / "report.json").read_text())
+
+
+def real_time_factor(report: dict[str, Any]) -> float:
+    """The report's real-time factor, under ``timing`` or (before it) at the top."""
+    return float(report.get("timing", report).get("real_time_factor"))
+
+
+def repeatability(seeds: list[int], runs: int, scratch: Path) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for seed in seeds:
+        reports, recordings, times, flags = set(), set(), [], []
+        for run in range(runs):
+            run_dir = scratch / f"seed{seed}_run{run}"
+            t0 = time.monotonic()
+            mission, report = fly(ROOT, seed, run_dir)
+            reports.add(report_digest(report, mission))
+            recordings.add(json.dumps(recording_digests(run_dir, mission)))
+            times.append(report["coverage_time_s"])
+            flags.append(report["deterministic"])
+            print(f"seed {seed} run {run + 1}/{runs}: coverage {report['coverage_time_s']:.3f} s "
+                  f"sim, deterministic {report['deterministic']}, "
+                  f"{time.monotonic() - t0:.0f} s wall", flush=True)
+        out[str(seed)] = {"runs": runs, "report_digests": len(reports),
+                          "recording_digests": len(recordings),
+                          "coverage_time_s": times,
+                          "coverage_time_spread_s": round(max(times) - min(times), 6),
+                          "all_deterministic": all(flags)}
+    return out
+
+
+def cost(base: Path, seed: int, runs: int, scratch: Path) -> dict[str, Any]:
+    rtf: dict[str, list[float]] = {"A": [], "B": []}
+    for run in range(runs):
+        for name, tree in (("A", base), ("B", ROOT)):
+            _, report = fly(tree, seed, scratch / f"rtf_{name}{run}")
+            rtf[name].append(real_time_factor(report))
+            print(f"rtf run {run + 1}/{runs} {name}: {rtf[name][-1]:.2f}x", flush=True)
+    a, b = statistics.median(rtf["A"]), statistics.median(rtf["B"])
+    return {"seed": seed, "base": str(base), "rtf": rtf, "median_a": a, "median_b": b,
+            "b_over_a": round(b / a, 3)}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, nargs="*", default=[0, 1, 2],
+                    help="seeds to fly again and again (none: skip; default 0 1 2)")
+    ap.add_argument("--runs", type=int, default=3, help="runs per seed (default 3)")
+    ap.add_argument("--base", type=Path, default=None,
+                    help="a checkout to compare the real-time factor against (A)")
+    ap.add_argument("--rtf-runs", type=int, default=3, help="runs per checkout (default 3)")
+    ap.add_argument("--rtf-seed", type=int, default=7, help="seed of the speed runs (default 7)")
+    ap.add_argument("--json", type=Path, default=None, help="write the figures here")
+    args = ap.parse_args(argv)
+    results: dict[str, Any] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        if args.seeds:
+            results["repeatability"] = repeatability(args.seeds, args.runs, Path(tmp))
+        if args.base is not None:
+            results["cost"] = cost(args.base.resolve(), args.rtf_seed, args.rtf_runs, Path(tmp))
+    print(json.dumps(results, indent=2))
+    if args.json is not None:
+        args.json.write_text(json.dumps(results, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
