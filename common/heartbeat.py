@@ -89,3 +89,8 @@ class Heartbeat:
     def close(self) -> None:
         self._stop.set()
         self._thread.join()
+
+
+def waiting(heartbeat: Heartbeat | None) -> contextlib.AbstractContextManager[None]:
+    """``heartbeat.waiting()``, or nothing without a heartbeat (a node driven by a test)."""
+    return contextlib.nullcontext() if heartbeat is None else heartbeat.waiting()

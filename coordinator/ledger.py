@@ -17,6 +17,9 @@ from collections import Counter
 from dataclasses import dataclass, field
 from typing import Any
 
+from common.messages import AgentStatus, EventKind, ObstacleReport, PersonReport, WorldEvent
+from common.ticks import decided_at
+
 KINDS = ("report", "person", "status")  # the order a frame's messages are acted on in
 
 
@@ -98,3 +101,58 @@ class Held:
 
     def __len__(self) -> int:
         return len(self._heap)
+
+
+@dataclass
+class Hearing:
+    """What the coordinator heard of the agents of ``drones``: their ledgers and messages, who
+    is present and who the world left behind, and how far the world's beats say it got."""
+
+    drones: tuple[str, ...]
+    recovered: bool = False  # taken up from a journal: the chains start at the next status
+    present: set[str] = field(default_factory=set)  # their liveliness token is up
+    silent: set[str] = field(default_factory=set)  # the world stopped waiting for them
+    world_frame: int = -1
+    held: Held = field(default_factory=Held)
+    ledgers: dict[str, Ledger] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.ledgers = {d: Ledger(None if self.recovered else -1) for d in self.drones}
+
+    def count(self, msg: ObstacleReport | PersonReport | AgentStatus) -> None:
+        """Enter ``msg`` in its sender's ledger (whatever it holds: it was sent)."""
+        ledger = self.ledgers.get(msg.sender)
+        if ledger is None:
+            return
+        if isinstance(msg, AgentStatus):
+            ledger.status(msg.since, msg.frame, msg.reports)
+        else:
+            ledger.report(msg.frame)
+
+    def world_event(self, event: WorldEvent) -> None:
+        """The world got to ``event``'s frame; it stopped waiting for an agent or took it back."""
+        self.world_frame = max(self.world_frame, event.frame)
+        if event.kind == EventKind.AGENT_SILENT:
+            self.silent.add(event.drone_id)
+        elif event.kind == EventKind.AGENT_BACK:
+            self.silent.discard(event.drone_id)
+
+    def awaited(self) -> list[str]:
+        """The agents a tick waits for: present, and not left behind by the world."""
+        return [d for d in self.drones if d in self.present and d not in self.silent]
+
+    def ready(self, tick: int) -> bool:
+        """Whether every awaited agent's reports and statuses of the frames tick ``tick``
+        hears have come (without any agent to wait for: whether the world got that far)."""
+        last = decided_at(tick) - 1
+        awaited = self.awaited()
+        if not awaited:
+            return self.world_frame >= last + 1
+        return all(self.ledgers[d].covers(last) for d in awaited)
+
+    def take(self, tick: int) -> list[tuple[str, str, Any]]:
+        """What tick ``tick`` hears, in the order to act on it (``Held.take``)."""
+        heard = self.held.take(decided_at(tick))
+        for ledger in self.ledgers.values():
+            ledger.forget_before(decided_at(tick))
+        return heard

@@ -1,20 +1,16 @@
-"""The coordinator process: merges every drone's obstacle reports into the shared map,
-publishes the changed cells at a bounded rate and answers snapshot queries; with dispatch on,
-also runs the mission: waits for the scouts, splits the coverage grid among them, follows their
-progress, judges which cells are reachable, sends them home and ends the mission.
-
-Thin: bus callbacks only enqueue; ``step`` drains the inbox and holds what the agents sent
-until the tick that hears its frame (``coordinator.ledger``); each tick it checks each message
-(``coordinator.validation``), hands it to the state (``coordinator.state``: the shared map and
-the dispatcher), journals what changed and publishes what follows (``coordinator.reporting``),
-stamped with the frame it takes effect at, and last the ``Tick`` that says all of it is out.
-Wall time comes from one injected ``common.clock.Clock`` and only bounds waits; the mission's
-own clock is the simulation's: the time of the tick being decided (``common.ticks``).
+"""The coordinator process: merges the drones' obstacle reports into the shared map, publishes
+the changed cells at a bounded rate and answers snapshot queries; with dispatch on, it runs
+the mission too: splits the coverage grid among the scouts, follows them, judges what is
+reachable, sends them home and ends the mission. Thin: callbacks only enqueue; ``step`` holds
+what the agents sent until the tick that hears its frame (``coordinator.ledger``), then checks
+it (``coordinator.validation``), hands it to the state (``coordinator.state``), journals what
+changed and publishes what follows, stamped with the frame it takes effect at, and last the
+``Tick`` (``coordinator.outbox``). The injected wall clock only bounds waits; the mission's
+clock is the time of the tick being decided (``common.ticks``).
 """
 
 from __future__ import annotations
 
-import contextlib
 import logging
 import queue
 import shutil
@@ -22,21 +18,16 @@ import threading
 import time
 from collections import Counter
 from collections.abc import Callable
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
-
-import numpy as np
 
 from common.bus import Bus
 from common.clock import WALL_CLOCK, WORLD_GRACE_S, Clock
 from common.config import MissionConfig
 from common.files import write_json
-from common.grid import CellStatus
-from common.heartbeat import Heartbeat
+from common.heartbeat import Heartbeat, waiting
 from common.inbox import drain
 from common.keys import AGENT_ROLE
-from common.layout import BASE_XY
 from common.messages import (
     COORDINATOR,
     WORLD,
@@ -47,32 +38,27 @@ from common.messages import (
     MissionPhase,
     ObstacleReport,
     PersonReport,
-    Tick,
     WorldEvent,
 )
-from common.occupancy import blocked_from_map
 from common.ticks import TICK_FRAMES, decided_at, effect_frame
+from coordinator.advance import advance
 from coordinator.coverage import Coverage
 from coordinator.degradation import ABSENT_AFTER_RESTART, SILENT, TOKEN_WITHDRAWN
 from coordinator.dispatch import Dispatcher
 from coordinator.journal import Journal
-from coordinator.ledger import Held, Ledger
+from coordinator.ledger import Hearing
 from coordinator.mapping import OccupancyGrid
+from coordinator.outbox import Outbox
 from coordinator.reporting import (
     coordinator_results,
     mission_record,
     mission_status,
     progress_line,
+    recovery_line,
     write_map,
 )
-from coordinator.state import REACH_EVERY_S, CoordinatorState, recover_state
-from coordinator.validation import (
-    MissionTime,
-    obstacles_problem,
-    person_problem,
-    status_problem,
-    world_event_problem,
-)
+from coordinator.state import CoordinatorState, recover_state
+from coordinator.validation import MissionTime, agent_message_problem, world_event_problem
 
 log = logging.getLogger(__name__)
 STATUS_EVERY_S = 0.5  # sim s between mission status messages
@@ -97,7 +83,6 @@ class CoordinatorNode:
         self.state = CoordinatorState.new(cfg, now)
         self.merge_s: list[float] = []  # CPU s of each obstacle report merged live
         self.world_stopped = False
-        self.present: set[str] = set()  # agents whose liveliness token is up
         self._started_at = now
         self._next_update = self._next_status = self._next_progress = 0.0
         self._inbox: queue.SimpleQueue[Item] = queue.SimpleQueue()
@@ -108,36 +93,27 @@ class CoordinatorNode:
         self._acts: dict[str, Callable[[str, Any], None]] = {
             "report": self._on_report, "status": self._on_status, "person": self._on_person}
         self.nondeterminism: list[dict] = []  # what a wall-clock bound decided: sim s, why
-        self.ledgers = {d: Ledger(None if recover else -1) for d in cfg.all_drone_ids}
-        self.held = Held()  # the agents' messages until the tick that hears their frame
+        self.hearing = Hearing(cfg.all_drone_ids, recover)  # what the agents sent, and who
         self._last_report: dict[str, float] = {}  # sim s of each drone's newest report held
-        self.silent: set[str] = set()  # agents the world stopped waiting for
-        self.world_frame = -1  # the newest frame the world's beats or events told of
         self.next_tick = 0  # the tick to decide next
         self.heartbeat: Heartbeat | None = None  # while ``run`` runs
         keys, put = bus.keys, self._inbox.put
-        bus.subscribe(keys.all_drones("obstacles"), ObstacleReport,
-                      lambda key, m: put(("report", key, m)))
-        bus.subscribe(keys.world_event, WorldEvent, lambda key, m: put(("event", key, m)))
-        bus.subscribe(keys.beat(WORLD), Beat, lambda key, m: put(("beat", key, m)))
-        bus.subscribe(keys.all_drones("status"), AgentStatus,
-                      lambda key, m: put(("status", key, m)))
-        if dispatch:
-            bus.subscribe(keys.all_drones("person"), PersonReport,
-                          lambda key, m: put(("person", key, m)))
+        topics: list[tuple[str, str, type]] = [
+            ("report", keys.all_drones("obstacles"), ObstacleReport),
+            ("status", keys.all_drones("status"), AgentStatus),
+            ("event", keys.world_event, WorldEvent), ("beat", keys.beat(WORLD), Beat),
+            *([("person", keys.all_drones("person"), PersonReport)] if dispatch else [])]
+        for what, key_expr, cls in topics:
+            bus.subscribe(key_expr, cls, self._sink(what))
         bus.watch_presence(AGENT_ROLE, cfg.all_drone_ids,
                            lambda node, up: put(("alive", node, up)))
-        self._tick_pub = bus.publisher(keys.mission_tick)
-        self._status_pub = bus.publisher(keys.mission_status)
-        self._tasks = {d: bus.publisher(keys.drone_task(d)) for d in cfg.all_drone_ids}
-        self._events = bus.publisher(keys.mission_event)
-        self._updates = bus.publisher(keys.map_update)
+        self.outbox = Outbox(bus, cfg.all_drone_ids)
         self.journal: Journal | None = None
         self.recovered: dict[str, int] = {}
         if journal is not None:
             if recover:
                 self.state, self.recovered = recover_state(journal, self.state, now)
-                self._log_recovery()
+                log.warning("%s", recovery_line(self.state, self.recovered))
                 self.next_tick = round(self.state.sim_time / self._tick_s) + 1
                 self.note_nondeterminism("restarted from its journal")
             elif journal.exists():
@@ -156,6 +132,9 @@ class CoordinatorNode:
         bus.watch_presence(WORLD, (WORLD,), lambda _id, up: put(("world", _id, up)))
         self._token = bus.declare_token(COORDINATOR, COORDINATOR)
 
+    def _sink(self, what: str) -> Callable[[str, Any], None]:
+        return lambda key, m: self._inbox.put((what, key, m))
+
     @property
     def dispatcher(self) -> Dispatcher:
         return self.state.dispatcher
@@ -171,6 +150,11 @@ class CoordinatorNode:
     @property
     def sim_time(self) -> float:
         return self.state.sim_time
+
+    @property
+    def present(self) -> set[str]:
+        """The agents whose liveliness token is up."""
+        return self.hearing.present
 
     @property
     def reports(self) -> Counter[str]:
@@ -191,9 +175,7 @@ class CoordinatorNode:
     def step(self, timeout: float = 0.05) -> None:
         """Take what arrived (waiting up to ``timeout`` wall s for it), decide every tick it
         holds all inputs for, answer snapshot queries, journal what changed."""
-        waiting = (self.heartbeat.waiting() if self.heartbeat is not None
-                   else contextlib.nullcontext())
-        with waiting:
+        with waiting(self.heartbeat):
             items = drain(self._inbox, timeout)
         for what, key, item in items:
             self._handlers[what](key, item)
@@ -220,20 +202,15 @@ class CoordinatorNode:
         if self._recovered_at is None or self.clock() - self._recovered_at <= RECOVERY_GRACE_S:
             return
         self._recovered_at = None  # whoever died while it was gone left no token behind
-        for drone in self.cfg.all_drone_ids:
-            if drone not in self.present and self.dispatch and d.phase is not MissionPhase.WAITING:
+        if self.dispatch and d.phase is not MissionPhase.WAITING:
+            for drone in sorted(set(self.cfg.all_drone_ids) - self.present):
                 log.warning("agent %s did not come back while the coordinator was gone", drone)
                 d.drone_lost(drone, self.state.sim_time, ABSENT_AFTER_RESTART)
-
-    def awaited(self) -> list[str]:
-        """The agents a tick waits for: present, and not left behind by the world."""
-        return [d for d in self.cfg.all_drone_ids if d in self.present and d not in self.silent]
 
     def ready(self, tick: int) -> bool:
         """Whether tick ``tick`` can be decided: every awaited agent's reports and statuses of
         the frames it hears have come (without any, the world got that far); the first one
         waits for every agent of the mission (at most ``sim.startup_timeout_s``)."""
-        last = decided_at(tick) - 1
         if tick == 0 and not self.recovered:
             missing = [d for d in self.cfg.all_drone_ids if d not in self.present]
             if missing:
@@ -242,10 +219,7 @@ class CoordinatorNode:
                 if self.state.sim_time == 0.0 and not self.nondeterminism:
                     self.note_nondeterminism(f"started without {', '.join(missing)} after "
                                              f"{self.cfg.sim.startup_timeout_s:g} s")
-        awaited = self.awaited()
-        if not awaited:
-            return self.world_frame >= last + 1
-        return all(self.ledgers[d].covers(last) for d in awaited)
+        return self.hearing.ready(tick)
 
     def decide(self, tick: int) -> None:
         """Decide tick ``tick``: act on what the agents sent of the frames it hears, in a fixed
@@ -253,50 +227,34 @@ class CoordinatorNode:
         the frame it takes effect at, and then the tick itself."""
         frame, t = effect_frame(tick), decided_at(tick) * (1.0 / self.cfg.sim.frame_hz)
         self.state.tick(t, self.clock())
-        for kind, key, msg in self.held.take(decided_at(tick)):
+        for kind, key, msg in self.hearing.take(tick):
             self._acts[kind](key, msg)
-        for ledger in self.ledgers.values():
-            ledger.forget_before(decided_at(tick))
         due = self.state.sim_time >= self._next_update or self.world_stopped
         if due and self.publish_update() is not None:
             self._next_update = self.state.sim_time + 1.0 / self.cfg.map.update_hz
         tasks: Counter[str] = Counter()
         if self.dispatch:
             tasks = self._run_mission(frame)
-        drones = tuple(sorted(tasks))
-        self._tick_pub.put(Tick(COORDINATOR, frame, self.state.sim_time,
-                                self.state.dispatcher.phase.value, self.state.map.seq, drones,
-                                tuple(tasks[d] for d in drones)))
+        self.outbox.tick(frame, self.state.sim_time, self.state.dispatcher.phase,
+                         self.state.map.seq, tasks)
 
     def _hold(self, key: str, msg: ObstacleReport | PersonReport | AgentStatus) -> None:
         """Count an agent's message in its ledger, check it, and hold it for the tick that
         hears its frame."""
-        ledger = self.ledgers.get(msg.sender)
-        if isinstance(msg, ObstacleReport):
-            kind, counter = "report", "obstacles"
-            problem = obstacles_problem(self.cfg, msg, self._now(),
-                                        self._last_report.get(msg.sender))
-        elif isinstance(msg, PersonReport):
-            kind, counter = "person", "person"
-            problem = person_problem(self.cfg, msg, self._now())
-        else:
-            kind, counter = "status", "status"
-            problem = status_problem(self.cfg, msg, self._now())
-        if ledger is not None:  # a drone of the mission sent it (the codec checked the key)
-            if isinstance(msg, AgentStatus):
-                ledger.status(msg.since, msg.frame, msg.reports)
-            else:
-                ledger.report(msg.frame)
+        self.hearing.count(msg)
+        counter, problem = agent_message_problem(self.cfg, msg, self._now(),
+                                                 self._last_report.get(msg.sender))
         if problem is not None:
             self.bus.reject(counter, key, problem)
             return
         if isinstance(msg, ObstacleReport):
             self._last_report[msg.sender] = msg.sim_time
-        self.held.add(msg.frame, kind, msg.sender, key, msg)
+        kind = {"obstacles": "report", "person": "person", "status": "status"}[counter]
+        self.hearing.held.add(msg.frame, kind, msg.sender, key, msg)
 
     def _on_world_beat(self, key: str, beat: Beat) -> None:
         if beat.sender == WORLD:
-            self.world_frame = max(self.world_frame, beat.frame)
+            self.hearing.world_frame = max(self.hearing.world_frame, beat.frame)
 
     def publish_update(self) -> MapUpdate | None:
         """Publish the cells whose state changed since the last update (None if none did)."""
@@ -306,7 +264,7 @@ class CoordinatorNode:
         if self.journal is not None:  # ahead of the update: replicas never run ahead of it
             self.journal.append("update", update)
             self.journal.commit()
-        self._updates.put(update)
+        self.outbox.update(update)
         return update
 
     def _on_report(self, _key: str, report: ObstacleReport) -> None:
@@ -323,13 +281,8 @@ class CoordinatorNode:
         if problem := world_event_problem(self.cfg, event, self._now()):
             self.bus.reject("world_event", key, problem)
             return
-        self.world_frame = max(self.world_frame, event.frame)
-        if event.kind == EventKind.STOPPED:
-            self.world_stopped = True
-        if event.kind == EventKind.AGENT_SILENT:
-            self.silent.add(event.drone_id)
-        elif event.kind == EventKind.AGENT_BACK:
-            self.silent.discard(event.drone_id)
+        self.hearing.world_event(event)
+        self.world_stopped |= event.kind == EventKind.STOPPED
         d = self.state.dispatcher
         if not self.dispatch or d.phase is MissionPhase.WAITING:
             return
@@ -370,52 +323,22 @@ class CoordinatorNode:
     def _run_mission(self, frame: int) -> Counter[str]:
         """Move the mission on; publish its tasks stamped with ``frame`` (returning how many
         went to each drone), its events and, when due, its status."""
-        s, now = self.state, self.clock()
-        d, t = s.dispatcher, s.sim_time
+        d, t = self.state.dispatcher, self.state.sim_time
         before = d.phase
-        if d.phase is MissionPhase.WAITING:
-            scouts = [x for x in self.cfg.drone_ids if x in self.present]
-            late = now - self._started_at > self.cfg.sim.startup_timeout_s
-            if len(scouts) == len(self.cfg.drone_ids) or (late and scouts):
-                if len(scouts) < len(self.cfg.drone_ids):
-                    log.warning("starting with scouts %s only", scouts)
-                d.start(t, scouts)
-        elif not d.phase.final:
-            if t >= s.next_reach:
-                s.next_reach = t + REACH_EVERY_S
-                self._judge_reachability(t)
-            d.tick(t)
+        late = self.clock() - self._started_at > self.cfg.sim.startup_timeout_s
+        advance(self.state, self.cfg, self.present, late)
         tasks, events = d.take_outbox(), d.take_events()
         self._journal_mission()  # ahead of the tasks it sent: they are never sent twice anew
-        sent: Counter[str] = Counter()
-        for task in tasks:
-            self._tasks[task.drone_id].put(replace(task, frame=frame))
-            sent[task.drone_id] += 1
-        for event in events:
-            self._events.put(event)
+        sent = self.outbox.tasks(tasks, frame)
+        self.outbox.events(events)
         if d.phase is not before or t >= self._next_status or d.phase.final:
             self._next_status = t + STATUS_EVERY_S
             status = mission_status(d, t, sum(self.bus.dropped.values()))
-            self._status_pub.put(status)
+            self.outbox.status(status)
             if d.phase is not before or t >= self._next_progress:
                 self._next_progress = t + PROGRESS_EVERY_S
                 log.info("%s", progress_line(status))
         return sent
-
-    def _judge_reachability(self, t: float) -> None:
-        shared, d = self.state.map, self.state.dispatcher
-        blocked = blocked_from_map(shared.geometry, shared.published,
-                                   self.cfg.planning.inflation_m)
-        flags = np.frombuffer(blocked.flags, np.uint8).reshape(shared.geometry.shape)
-        found, moved = d.coverage.judge_reachability(shared.geometry, flags.astype(bool), BASE_XY)
-        for flat, why in found:
-            log.info("cell %s unreachable: %s", d.coverage.cell_id(flat), why)
-            d.cell_unreachable(t, flat, why)
-        for flat in moved:
-            log.info("cell %s: waypoint moved to %s, the nearest ground joined to the base",
-                     d.coverage.cell_id(flat), d.coverage.moved[flat])
-        if found or moved:
-            d.drop_unreachable(t, moved)
 
     def _journal_mission(self) -> None:
         """Log the mission state (coverage, assignments, persons) when it changed."""
@@ -425,15 +348,6 @@ class CoordinatorNode:
         self._journaled = d.version
         self.journal.append("mission", d)
         self.journal.commit()
-
-    def _log_recovery(self) -> None:
-        s, counts = self.state, dict(self.recovered)
-        snapshot = counts.pop("snapshot")
-        log.warning("recovered from the journal (%s snapshot, %s): phase %s at %.1f s sim, map "
-                    "update %d, %d/%d cells scanned, %d persons", "a" if snapshot else "no",
-                    counts or "no records", s.dispatcher.phase.value, s.sim_time, s.map.seq,
-                    s.coverage.count(CellStatus.SCANNED), s.coverage.total,
-                    len(s.dispatcher.persons))
 
     def run(self, stop: threading.Event) -> bool:
         """Until the world stops (or ``stop``); with dispatch, the mission's end stops the world:

@@ -96,3 +96,15 @@ def write_map(path: Path, grid: OccupancyGrid) -> None:
                         shape=np.array(grid.geometry.shape),
                         resolution=grid.geometry.resolution_m)
     tmp.replace(path)
+
+
+def recovery_line(state: CoordinatorState, recovered: dict[str, int]) -> str:
+    """The log line of a coordinator taken up from its journal (``recovered``: the snapshot
+    and the records of each kind replayed)."""
+    counts = dict(recovered)
+    snapshot = counts.pop("snapshot")
+    d = state.dispatcher
+    return (f"recovered from the journal ({'a' if snapshot else 'no'} snapshot, "
+            f"{counts or 'no records'}): phase {d.phase.value} at {state.sim_time:.1f} s sim, "
+            f"map update {state.map.seq}, {state.coverage.count(CellStatus.SCANNED)}/"
+            f"{state.coverage.total} cells scanned, {len(d.persons)} persons")

@@ -112,3 +112,14 @@ def world_event_problem(cfg: MissionConfig, event: WorldEvent, now: MissionTime)
     if event.drone_id and event.drone_id not in cfg.all_drone_ids:
         return f"no drone {event.drone_id!r} in this mission"
     return time_problem(cfg.sim, event.frame, event.sim_time, now)
+
+
+def agent_message_problem(cfg: MissionConfig, msg: ObstacleReport | PersonReport | AgentStatus,
+                          now: MissionTime, last_report: float | None) -> tuple[str, str | None]:
+    """The counter an agent's message is dropped under, and why it must be (None if not);
+    ``last_report`` [sim s] is its sender's newest obstacle report taken."""
+    if isinstance(msg, ObstacleReport):
+        return "obstacles", obstacles_problem(cfg, msg, now, last_report)
+    if isinstance(msg, PersonReport):
+        return "person", person_problem(cfg, msg, now)
+    return "status", status_problem(cfg, msg, now)

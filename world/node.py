@@ -1,19 +1,16 @@
 """The world process: steps the physics, publishes drone states, collects rotor commands.
 
-Lockstep (the default): for each control frame the world publishes every drone's state (and
-its sensors' readings), waits until every live, responsive agent has answered that frame, then
+Lockstep (the default): for each control frame the world publishes every drone's sensor
+readings and state, waits until every live, responsive agent has answered that frame, then
 runs the frame's physics steps. It waits as long as the agent's heartbeat says its loop is alive
 (``common.heartbeat``); an agent with neither a command nor a beat for ``sim.cmd_timeout_s`` of
 wall time is marked silent and not waited for again until it answers; its drone keeps its last
 command for ``sim.stale_frames`` frames, then the world flies the failsafe (hold, then land).
-With a coordinator (``coordinator``), the world also holds the coordinator's tick of every
-tick's frame before it flies that frame (``common.ticks``): a final phase there ends the run at
-that frame. Real-time mode does not wait: it paces frames to the wall clock times
-``sim.realtime_factor`` and uses the newest commands.
-
-The world runs until stopped, until ``sim.max_sim_time_s``, or until the coordinator's tick (or,
-without ticks, its mission status) says the mission is over. Whatever a wall-clock bound decided
-goes into ``nondeterminism``.
+With a coordinator the world holds its tick of every tick's frame before flying that frame
+(``common.ticks``). Real-time mode does not wait: it paces frames to the wall clock times
+``sim.realtime_factor`` and uses the newest commands. The run ends when stopped, at
+``sim.max_sim_time_s``, or at the frame of the coordinator's final tick (without ticks: on its
+final mission status). What a wall-clock bound decided goes into ``nondeterminism``.
 """
 
 from __future__ import annotations
@@ -23,7 +20,6 @@ import logging
 import queue
 import threading
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -33,7 +29,7 @@ from common.clock import WALL_CLOCK, Clock
 from common.config import MissionConfig
 from common.control import Kinematics
 from common.files import write_json
-from common.heartbeat import Heartbeat
+from common.heartbeat import Heartbeat, waiting
 from common.keys import AGENT_ROLE, Keys
 from common.messages import (
     COORDINATOR,
@@ -52,61 +48,12 @@ from common.messages import (
 from common.ticks import tick_fault, tick_of
 from world.checks import command_fault, command_late, release_fault, status_fault
 from world.failsafe import Failsafe, failsafe_step, on_ground
+from world.links import CoordinatorLink, Link
+from world.packages import Package, release, watch_packages
 from world.perception import Perception
 from world.physics import BodyState, Physics
 
 log = logging.getLogger(__name__)
-
-DROP_BELOW_M = 0.1  # a package is released this far under the drone's centre
-LANDED_SPEED_MPS = 0.05  # a package slower than this, resting, has landed
-
-
-@dataclass
-class Package:
-    """A relief package released by ``drone`` at ``dropped_at`` [sim s]."""
-
-    body: int
-    drone: str
-    dropped_at: float
-    landed_at: float | None = None
-    position: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    still_frames: int = 0
-
-    def record(self) -> dict:
-        return {"drone": self.drone, "dropped_at_s": round(self.dropped_at, 3),
-                "landed_at_s": None if self.landed_at is None else round(self.landed_at, 3),
-                "position": [round(v, 3) for v in self.position]}
-
-
-@dataclass
-class Link:
-    """What the world knows of one drone's agent."""
-
-    present: bool = False  # its liveliness token is up
-    responsive: bool = True  # it answered in time when last waited for
-    rpm: np.ndarray = field(default_factory=lambda: np.zeros(4))
-    cmd_frame: int = -1  # frame its newest command answered
-    fresh: bool = False  # a command for this frame has arrived
-    missed: int = 0  # consecutive frames without a fresh command
-    failsafe: Failsafe | None = None
-    heard: float = -float("inf")  # wall time of its newest command or beat
-    release: bool = False  # its command for this frame releases the package
-
-
-@dataclass
-class CoordinatorLink:
-    """What the world knows of the coordinator: whether it waits for its ticks."""
-
-    expected: bool  # the mission has one: its ticks pace the world
-    present: bool = False  # its liveliness token is up
-    responsive: bool = True  # it ticked or beat in time when last waited for
-    heard: float = -float("inf")  # wall time of its newest tick or beat
-    ticks: dict[int, Tick] = field(default_factory=dict)  # by the frame they take effect at
-
-    @property
-    def synced(self) -> bool:
-        return self.expected and self.present and self.responsive
-
 
 class WorldNode:
     """Lockstep or real-time stepping of ``physics`` for the drones ``drone_ids``."""
@@ -244,23 +191,7 @@ class WorldNode:
         if fault is not None:
             self.bus.reject("cmd", self.bus.keys.drone_cmd(drone), f"release: {fault}")
             return
-        s = self.physics.state(self.index[drone])
-        where = (s.position[0], s.position[1], s.position[2] - DROP_BELOW_M)
-        body = self.physics.drop_package(where, s.velocity)
-        self.packages.append(Package(body, drone, self.sim_time))
-        log.info("package released by %s at %s", drone, np.round(where, 2))
-
-    def _watch_packages(self) -> None:
-        for k in self.packages:
-            if k.landed_at is not None:
-                continue
-            b = self.physics.body_state(k.body)
-            k.position = tuple(float(v) for v in b.position)  # type: ignore[assignment]
-            slow = float(np.linalg.norm(b.velocity)) < LANDED_SPEED_MPS
-            k.still_frames = k.still_frames + 1 if slow else 0
-            if k.still_frames >= 5:
-                k.landed_at = self.sim_time
-                log.info("package of %s landed at %s", k.drone, np.round(k.position, 2))
+        self.packages.append(release(self.physics, self.index[drone], drone, self.sim_time))
 
     def wait_for_agents(self, stop: threading.Event) -> bool:
         """Wait (wall clock, ``sim.startup_timeout_s``) until every drone's agent (and the
@@ -315,7 +246,7 @@ class WorldNode:
         return False
 
     def _waiting(self) -> contextlib.AbstractContextManager[None]:
-        return contextlib.nullcontext() if self.heartbeat is None else self.heartbeat.waiting()
+        return waiting(self.heartbeat)
 
     def _gather(self) -> None:
         """Lockstep: take commands until every awaited agent answered this frame; an agent
@@ -418,7 +349,7 @@ class WorldNode:
         self.physics.step(self.cfg.sim.steps_per_frame)
         self.frame += 1
         if self.packages:
-            self._watch_packages()
+            watch_packages(self.physics, self.packages, self.sim_time)
         if self.perception is not None:
             after = [self.physics.state(i) for i in range(len(self.ids))]
             for drone, what in self.perception.judge(self.sim_time, after):

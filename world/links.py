@@ -1,0 +1,40 @@
+"""What the world knows of the processes it waits for: each drone's agent and the coordinator."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from common.messages import Tick
+from world.failsafe import Failsafe
+
+
+@dataclass
+class Link:
+    """What the world knows of one drone's agent."""
+
+    present: bool = False  # its liveliness token is up
+    responsive: bool = True  # it answered in time when last waited for
+    rpm: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    cmd_frame: int = -1  # frame its newest command answered
+    fresh: bool = False  # a command for this frame has arrived
+    missed: int = 0  # consecutive frames without a fresh command
+    failsafe: Failsafe | None = None
+    heard: float = -float("inf")  # wall time of its newest command or beat
+    release: bool = False  # its command for this frame releases the package
+
+
+@dataclass
+class CoordinatorLink:
+    """What the world knows of the coordinator: whether it waits for its ticks."""
+
+    expected: bool  # the mission has one: its ticks pace the world
+    present: bool = False  # its liveliness token is up
+    responsive: bool = True  # it ticked or beat in time when last waited for
+    heard: float = -float("inf")  # wall time of its newest tick or beat
+    ticks: dict[int, Tick] = field(default_factory=dict)  # by the frame they take effect at
+
+    @property
+    def synced(self) -> bool:
+        return self.expected and self.present and self.responsive
