@@ -3,6 +3,7 @@ distinct results; and what determinism costs in speed, against another checkout.
 
     python scripts/bench_determinism.py --seeds 0 1 2 --runs 3
     python scripts/bench_determinism.py --seeds --base /tmp/base --rtf-runs 3 --rtf-seed 7
+    python scripts/bench_determinism.py --seeds --base /tmp/base --behaviour 0 1 2
 
 Per seed: the number of distinct report digests (``report.json`` without ``timing``) and of
 recording digests (every key's payloads in order, heartbeats left out), the coverage-time
@@ -10,7 +11,9 @@ spread [sim s] and whether every run said ``deterministic: true``
 (``scripts.analysis.fingerprint``). With ``--base TREE``: the default mission's real-time
 factor (``report.json``) of ``TREE`` (A) and of this checkout (B) in alternating runs,
 A, B, A, B, ..., and B / A. Runs go through ``python -P -m scripts.launch`` with each
-checkout first on ``PYTHONPATH``.
+checkout first on ``PYTHONPATH``. With ``--behaviour SEED ...`` and ``--base``: what must not
+change, per seed, flown once by each checkout: coverage time and area, map precision and
+recall, collisions, the least trunk clearance, each person's status and rescue path.
 """
 
 from __future__ import annotations
@@ -85,6 +88,28 @@ def cost(base: Path, seed: int, runs: int, scratch: Path) -> dict[str, Any]:
             "b_over_a": round(b / a, 3)}
 
 
+def behaviour(report: dict[str, Any]) -> dict[str, Any]:
+    """What a change must not make worse, from one report."""
+    return {"coverage_time_s": round(report["coverage_time_s"], 3),
+            "area_fraction": round(report["coverage"]["area_fraction"], 4),
+            "precision": report["map"]["precision"], "recall": report["map"]["recall"],
+            "collisions": report["collisions"],
+            "min_clearance_m": min((d.get("min_clearance_m", float("inf"))
+                                    for d in report["drones"]), default=None),
+            "persons": [(p["status"], p.get("rescue_path_m"), p.get("optimal_path_m"))
+                        for p in report["persons"]]}
+
+
+def compare(base: Path, seeds: list[int], scratch: Path) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for seed in seeds:
+        for name, tree in (("A", base), ("B", ROOT)):
+            _, report = fly(tree, seed, scratch / f"behaviour_{name}{seed}")
+            out.setdefault(str(seed), {})[name] = behaviour(report)
+            print(f"seed {seed} {name}: {out[str(seed)][name]}", flush=True)
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, nargs="*", default=[0, 1, 2],
@@ -94,14 +119,18 @@ def main(argv: list[str] | None = None) -> int:
                     help="a checkout to compare the real-time factor against (A)")
     ap.add_argument("--rtf-runs", type=int, default=3, help="runs per checkout (default 3)")
     ap.add_argument("--rtf-seed", type=int, default=7, help="seed of the speed runs (default 7)")
+    ap.add_argument("--behaviour", type=int, nargs="*", default=[],
+                    help="with --base: seeds to compare what must not change on")
     ap.add_argument("--json", type=Path, default=None, help="write the figures here")
     args = ap.parse_args(argv)
     results: dict[str, Any] = {}
     with tempfile.TemporaryDirectory() as tmp:
         if args.seeds:
             results["repeatability"] = repeatability(args.seeds, args.runs, Path(tmp))
-        if args.base is not None:
+        if args.base is not None and args.rtf_runs:
             results["cost"] = cost(args.base.resolve(), args.rtf_seed, args.rtf_runs, Path(tmp))
+        if args.base is not None and args.behaviour:
+            results["behaviour"] = compare(args.base.resolve(), args.behaviour, Path(tmp))
     print(json.dumps(results, indent=2))
     if args.json is not None:
         args.json.write_text(json.dumps(results, indent=2))

@@ -7,10 +7,10 @@ import numpy as np
 
 from agents.inputs import Inputs
 from common.messages import COORDINATOR, WORLD, DroneState, LidarScan, MapUpdate, Task, Tick
-from common.ticks import TICK_FRAMES
+from common.ticks import LEAD_FRAMES, TICK_FRAMES
 
 DT = 1 / 48
-E = 2 * TICK_FRAMES  # a tick's frame
+E = LEAD_FRAMES + TICK_FRAMES  # a tick's frame
 
 
 def state(frame: int, sensors: int = 0) -> DroneState:
@@ -23,7 +23,7 @@ def task(frame: int, assignment: int = 1) -> Task:
 
 
 def tick(frame: int, tasks: int = 0, map_seq: int = 0) -> Tick:
-    return Tick(COORDINATOR, frame, (frame - TICK_FRAMES) * DT, "scanning", map_seq,
+    return Tick(COORDINATOR, frame, (frame - LEAD_FRAMES) * DT, "scanning", map_seq,
                 ("d1",) if tasks else (), (tasks,) if tasks else ())
 
 

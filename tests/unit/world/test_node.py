@@ -8,7 +8,7 @@ from common.config import load_config
 from common.keys import AGENT_ROLE
 from common.layout import launch_positions
 from common.messages import COORDINATOR, WORLD, DroneState, RotorCommand, Tick
-from common.ticks import TICK_FRAMES
+from common.ticks import LEAD_FRAMES, TICK_FRAMES
 from world.node import WorldNode
 from world.physics import Physics
 
@@ -55,8 +55,8 @@ def test_an_agent_that_does_not_answer_within_the_bound_is_marked_silent(make_bu
 
 
 def test_a_tick_stamped_for_frame_k_is_acted_on_at_k_not_before(make_bus, mission) -> None:
-    """The coordinator's final tick for frame 2C arrives before frame 0: the world flies every
-    frame up to it and stops there."""
+    """The coordinator's final tick arrives before frame 0: the world flies every frame up to
+    the one it is stamped with and stops there."""
     cfg = load_config(None, {"name": mission, "drones": 1, "rescuers": 0,
                              "sim.startup_timeout_s": 1.0})
     coordinator = make_bus(COORDINATOR)
@@ -66,13 +66,14 @@ def test_a_tick_stamped_for_frame_k_is_acted_on_at_k_not_before(make_bus, missio
         world = WorldNode(cfg, make_bus(WORLD), physics, cfg.drone_ids, coordinator=True)
         world.wait_for_agents(threading.Event())  # no agent comes; the coordinator does
         assert world.coordinator.present
-        for frame, phase in ((TICK_FRAMES, "scanning"), (2 * TICK_FRAMES, "complete")):
-            ticks.put(Tick(COORDINATOR, frame, (frame - TICK_FRAMES) * DT, phase, 0, (), ()))
-        for _ in range(4 * TICK_FRAMES):
+        last = LEAD_FRAMES + TICK_FRAMES
+        for frame, phase in ((LEAD_FRAMES, "scanning"), (last, "complete")):
+            ticks.put(Tick(COORDINATOR, frame, (frame - LEAD_FRAMES) * DT, phase, 0, (), ()))
+        for _ in range(2 * last):
             world.step()
-            if world.frame < 2 * TICK_FRAMES:
+            if world.frame < last:
                 assert not world.mission_over
-    assert world.frame == 2 * TICK_FRAMES and world.mission_over
+    assert world.frame == last and world.mission_over
     token.undeclare()
 
 
