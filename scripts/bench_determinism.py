@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import statistics
 import subprocess
 import sys
@@ -34,6 +35,7 @@ from scripts.analysis.fingerprint import recording_digests, report_digest
 
 ROOT = Path(__file__).resolve().parent.parent
 FLAGS = ("--no-dashboard", "--no-figures")
+KEPT = Path(tempfile.gettempdir()) / "bench_determinism_kept"  # run directories that differed
 
 
 def fly(tree: Path, seed: int, run_dir: Path) -> tuple[str, dict[str, Any]]:
@@ -61,7 +63,14 @@ def repeatability(seeds: list[int], runs: int, scratch: Path) -> dict[str, Any]:
             run_dir = scratch / f"seed{seed}_run{run}"
             t0 = time.monotonic()
             mission, report = fly(ROOT, seed, run_dir)
-            reports.add(report_digest(report, mission))
+            digest = report_digest(report, mission)
+            kept = KEPT / run_dir.name  # its JSON files, to see what differed if anything did
+            kept.mkdir(parents=True, exist_ok=True)
+            for f in run_dir.glob("*.json"):
+                shutil.copy(f, kept)
+            if reports and digest not in reports:
+                print(f"seed {seed} run {run + 1}: a report unlike the first (see {KEPT})")
+            reports.add(digest)
             recordings.add(json.dumps(recording_digests(run_dir, mission)))
             times.append(report["coverage_time_s"])
             flags.append(report["deterministic"])
