@@ -31,6 +31,7 @@ from common.messages import (
     WorldEvent,
 )
 from common.replica import MapReplica
+from common.ticks import LEAD_FRAMES
 from coordinator.recorder import RECORDING
 from coordinator.recording import Recording, read_recording
 from scripts.analysis.evaluation import coverage_of
@@ -120,6 +121,17 @@ def mission_config(recording: Recording) -> MissionConfig:
     return build(MissionConfig, json.loads(meta["config"]))
 
 
+def decided(m: Task | AgentStatus | MissionEvent, frame_hz: float) -> tuple[int, int, str]:
+    """Where the coordinator acted on ``m`` (``common.ticks``), whatever order the recorder
+    heard it in: a status as the first tick decided after its frame hears it, before what that
+    tick sends; a task or an event at the frame its tick was decided at; then by drone."""
+    if isinstance(m, Task):
+        return m.frame - LEAD_FRAMES, 1, m.drone_id
+    if isinstance(m, MissionEvent):
+        return round(m.sim_time * frame_hz), 1, m.drone_id
+    return m.frame + 1, 0, m.sender
+
+
 def read_log(recording: Recording, tracks: bool = True) -> MissionLog:
     """The mission of ``recording``; without ``tracks`` the drone states and the map are
     left out (``states`` empty, ``map_states`` None): the events, statuses and tasks only,
@@ -163,6 +175,7 @@ def read_log(recording: Recording, tracks: bool = True) -> MissionLog:
         except (DecodeError, ValueError):
             log.invalid += 1
     log.map_states = replica.grid if tracks else None
+    log.progress.sort(key=lambda m: decided(m, cfg.sim.frame_hz))
     return log
 
 

@@ -90,3 +90,20 @@ def test_the_recording_of_a_run_gives_fig1_its_scanners(tmp_path: Path) -> None:
     assert cached is not None and cached.scanned_by() == log.scanned_by()
     assert recorded_log(tmp_path) is cached  # read once for the report and the figures
     assert recorded_log(tmp_path / "nowhere") is None
+
+
+def test_progress_is_read_in_the_order_the_coordinator_acted_on_it_not_as_recorded() -> None:
+    from common.messages import COORDINATOR, AgentStatus, Task
+    from common.ticks import LEAD_FRAMES
+    from scripts.analysis.mission_log import decided
+
+    d = 40  # a tick decided at frame 40 hears the statuses of frames up to 39
+    task = Task(COORDINATOR, "d2", 2, "hold", 3.0, b"", b"", d + LEAD_FRAMES)
+
+    def status(sender: str, frame: int) -> AgentStatus:
+        return AgentStatus(sender, frame, frame / 48, "flying", (0.0, 0.0, 3.0), False, "", 1,
+                           0, (), 0)
+
+    heard = [status("d2", d), task, status("d1", d - 1), status("d1", d)]
+    order = sorted(heard, key=lambda m: decided(m, 48.0))
+    assert order == [heard[2], task, heard[3], heard[0]]
