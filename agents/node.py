@@ -1,13 +1,14 @@
 """The drone agent process: answers every state of its drone with a rotor command.
 
-Two flights (``agents.flight.Flight``): a fixed ``--goto`` target (``agents.flight.GotoFlight``),
-or the coordinator's tasks (``agents.mission.TaskFlight``). The Zenoh callback only decodes and
-enqueues; ``next_state`` files what came (``agents.inputs``) and returns the newest frame whose
-inputs are all held, having acted on them (reports of its scans and sightings, the
-coordinator's tick, tasks and map updates of that frame); ``step(state)`` runs the flight and
-the controller and publishes. What is heard is judged by ``agents.validation`` and what is said
-is built by ``agents.reports``; wall time comes from the clock the node is given, and only
-bounds how long it waits (what such a bound decided goes into ``nondeterminism``).
+Two flights (``agents.flight.Flight``, built by ``agents.setup.build_flight``): a fixed
+``--goto`` target, or the coordinator's tasks. The Zenoh callback only decodes and enqueues;
+``next_state`` files what came (``agents.inputs``) and returns the newest frame whose inputs are
+all held, having acted on them (reports of its scans and sightings, the coordinator's tick,
+tasks and map updates of that frame); ``step(state)`` runs the flight and the controller and
+publishes; ``run`` loops over the two (``agents.loop``). What is heard is judged by
+``agents.validation``; the map is kept by ``agents.map_link``, and reports and statuses go out
+through ``agents.outbox``. Wall time comes from the clock the node is given, and only bounds
+how long it waits (what such a bound decided goes into ``nondeterminism``).
 """
 
 from __future__ import annotations
@@ -17,40 +18,27 @@ import logging
 import queue
 import threading
 from collections.abc import Callable
-from dataclasses import dataclass
-from enum import StrEnum
-from typing import Any
 
 import numpy as np
 
-from agents.budget import STEP_CPU_S
-from agents.flight import Flight, FlightEnd, GotoFlight, TaskAnswer
+from agents import loop
+from agents.flight import Flight, TaskAnswer
 from agents.inputs import Due, Inputs
-from agents.mission import TaskFlight
-from agents.reports import (
-    StatusKey,
-    agent_results,
-    agent_status,
-    obstacle_report,
-    person_report,
-    status_due,
-    status_key,
-)
+from agents.map_link import MapLink
+from agents.outbox import Outbox
+from agents.reports import agent_results
+from agents.setup import Outcome, Presence, build_flight
 from agents.validation import (
     FRAME_SLACK,
     coverage_cells,
-    scan_problem,
-    seq_problem,
-    sighting_problem,
     state_problem,
     status_problem,
     task_problem,
 )
 from common.bus import Bus
-from common.clock import MAX_RTF, WALL_CLOCK, WORLD_GRACE_S, Clock
+from common.clock import MAX_RTF, WALL_CLOCK, Clock
 from common.config import MissionConfig
 from common.control import Kinematics, PidState, control_step
-from common.grid import GridGeometry
 from common.heartbeat import Heartbeat
 from common.inbox import drain
 from common.keys import AGENT_ROLE
@@ -61,7 +49,6 @@ from common.messages import (
     Beat,
     DroneState,
     LidarScan,
-    MapSnapshot,
     MapUpdate,
     MissionPhase,
     MissionStatus,
@@ -73,50 +60,15 @@ from common.messages import (
     Tick,
     Vec3,
 )
-from common.occupancy import blocked_grids
 from common.replica import MapReplica
 from common.seeds import planner_rng
-from common.ticks import closes_window, tick_fault
+from common.ticks import tick_fault
+
+__all__ = ["AgentNode", "Outcome", "Presence"]  # (``Outcome``, ``Presence``: agents.setup)
 
 log = logging.getLogger(__name__)
 RECENT_FRAMES = 48  # states kept to transform scans that arrive late
-INFLATE_EVERY_S = 0.5  # sim s between rebuilds of the inflated map (a distance transform)
 INPUT_WAIT_S = 5.0  # wall s a frame waits for an input the world or the coordinator announced
-
-
-class Outcome(StrEnum):
-    """How an agent's run ended: its flight's own end (``agents.flight.FlightEnd``), or why it
-    stopped flying."""
-
-    ARRIVED = FlightEnd.ARRIVED.value
-    MISSION_OVER = "mission_over"  # the coordinator ended the mission
-    UNREACHABLE = FlightEnd.UNREACHABLE.value
-    TIME_LIMIT = FlightEnd.TIME_LIMIT.value
-    WORLD_LOST = "world_lost"
-    STOPPED = "stopped"
-
-
-def build_flight(cfg: MissionConfig, drone_id: str, target: Vec3 | None,
-                 rng: np.random.Generator) -> Flight:
-    """Drone ``drone_id``'s flight: to ``target`` [m; world], or through the coordinator's tasks
-    (without a target) at its own altitude, as a scout or a rescuer."""
-    rest = cfg.drone.height_m / 2
-    if target is not None:
-        return GotoFlight(target, cfg.flight, cfg.control, rest, cfg.planning, rng)
-    altitude = cfg.altitude(cfg.all_drone_ids.index(drone_id))
-    rescuer = drone_id in cfg.rescuer_ids
-    return TaskFlight(cfg.flight, cfg.control, cfg.planning,
-                      cfg.rescue.speed_mps if rescuer else cfg.coverage.speed_mps,
-                      cfg.rescue.accel_mps2 if rescuer else cfg.coverage.accel_mps2, rest, rng,
-                      0.4 * cfg.pass_radius(altitude), cfg.rescue)
-
-
-@dataclass(frozen=True)
-class Presence:
-    """The liveliness token of the process of ``role`` appeared (``present``) or vanished."""
-
-    role: str
-    present: bool
 
 
 class AgentNode:
@@ -136,37 +88,28 @@ class AgentNode:
         self.final_frame: int | None = None  # a tick's frame with a final phase: fly no further
         self.coordinator_responsive = True  # it ticked or beat in time when last waited for
         self._coordinator_heard = -float("inf")  # wall time of its newest tick or beat
-        self._world_heard = clock()  # wall time of the world's newest state or beat
+        self.world_heard = clock()  # wall time of the world's newest state or beat
         self._answered_wall = clock()  # wall time this agent last answered a frame
         self._overruns = 0  # planning or following steps dropped past their bounds, so far
         self._waiting_since: tuple[int, float] | None = None  # (frame, wall s) not yet due
         self._ticked = False  # a tick came: the phase follows the ticks
-        self._since = 0  # the first frame the next status's report count covers
-        self._reports = 0  # obstacle and person reports sent of frames since then
         if rng is None:  # one reproducible stream per drone
             rng = planner_rng(cfg, drone_id)
         self.flight: Flight = build_flight(cfg, drone_id, target, rng)
         self.phase = MissionPhase.WAITING
-        self._reported: StatusKey | None = None  # of the last status sent
         self.pid = PidState()
         self.dt = cfg.sim.steps_per_frame / cfg.sim.physics_hz
         self.last_frame = -1
         self.clock = 0.0  # sim time [s] of the newest state received
         self._state_wall = clock()  # wall time [s] the newest state came
-        self._unheard: list[PersonReport] = []  # sent while the coordinator was gone
         self.cells = coverage_cells(cfg)
         self.recent: dict[int, DroneState] = {}  # the last few states by frame
         self.newest_frame = -1  # of the states received
-        self.map = MapReplica(GridGeometry(cfg.forest.width_m, cfg.forest.height_m,
-                                           cfg.map.resolution_m))
-        self._map_dirty = True  # the inflated map must be (re)built from the replica
-        self._next_inflate = 0.0  # sim time [s] of the next rebuild at the earliest
+        self.map_link = MapLink(cfg, bus, self.inputs, self.note_nondeterminism, self._waiting)
         self.inbox: queue.SimpleQueue[object] = queue.SimpleQueue()
         keys = bus.keys
         self._cmd = bus.publisher(keys.drone_cmd(drone_id))
-        self._status = bus.publisher(keys.drone_status(drone_id))
-        self._obstacles = bus.publisher(keys.drone_obstacles(drone_id))
-        self._persons = bus.publisher(keys.drone_person(drone_id))
+        self.outbox = Outbox(cfg, bus, drone_id)
         topics: list[tuple[str, type]] = [(keys.drone_state(drone_id), DroneState),
                                           (keys.drone_scan(drone_id), LidarScan),
                                           (keys.map_update, MapUpdate),
@@ -189,6 +132,11 @@ class AgentNode:
         self.inbox.put(msg)
 
     @property
+    def map(self) -> MapReplica:
+        """This agent's replica of the coordinator's map (``agents.map_link``)."""
+        return self.map_link.replica
+
+    @property
     def synced(self) -> bool:
         """Whether the agent follows the coordinator's ticks: it is there and alive."""
         return bool(self.coordinator_present) and self.coordinator_responsive
@@ -209,13 +157,9 @@ class AgentNode:
         self._answered_wall = self.wall_clock()
         kin = Kinematics.from_state(state.position, state.orientation, state.velocity,
                                     state.angular_velocity)
-        if self._map_dirty and state.sim_time >= self._next_inflate:
-            self._map_dirty = False
-            self._next_inflate = state.sim_time + INFLATE_EVERY_S
-            inflation = self.cfg.planning.inflation_m
-            check, plan = blocked_grids(self.map.geometry, self.map.states,
-                                        (inflation, inflation + self.cfg.planning.slack_m))
-            self.flight.update_map(check, plan)
+        grids = self.map_link.inflated(state.sim_time)
+        if grids is not None:
+            self.flight.update_map(*grids)
         before = self.flight.mode
         sp = self.flight.update(state.sim_time, kin.position, kin.velocity, self.dt)
         overruns = self.flight.record().overruns
@@ -235,21 +179,7 @@ class AgentNode:
                                          self.dt)
             rpm = (float(out[0]), float(out[1]), float(out[2]), float(out[3]))
         self._cmd.put(RotorCommand(self.drone_id, state.frame, rpm, self.flight.take_drop()))
-        if status_due(state.frame, status_key(self.flight), self._reported) or closes_window(
-                state.frame):
-            self._send_status(state)
-
-    def _send_status(self, state: DroneState) -> None:
-        """A status as of ``state``'s frame, counting the reports sent since the last one."""
-        self._reported = status_key(self.flight)
-        self._status.put(agent_status(self.drone_id, state, self.flight,
-                                      sum(self.bus.dropped.values()), self._since,
-                                      self._reports))
-        self._since, self._reports = state.frame + 1, 0
-
-    def _count_report(self, frame: int) -> None:
-        if frame >= self._since:
-            self._reports += 1
+        self.outbox.status_if_due(state, self.flight)
 
     def take_task(self, task: Task) -> None:
         """Validate the coordinator's task (the codec checked its form) and hand it on."""
@@ -266,71 +196,15 @@ class AgentNode:
                      self.flight.assignment)
 
     def report_scan(self, scan: LidarScan) -> ObstacleReport | None:
-        """Turn a scan into an obstacle report in the world frame, using the drone's state of
-        the same frame; None on the ground (it would map the grass) or without that state
-        (then counted as dropped, like a scan that does not fit the lidar)."""
-        state = self.recent.get(scan.frame)
-        problem = scan_problem(scan, self.cfg.sensors, state)
-        if problem is not None or state is None:
-            self.bus.reject("scan", self.bus.keys.drone_scan(self.drone_id), str(problem))
-            return None
-        report = obstacle_report(self.drone_id, scan, state)
-        if report is not None:
-            self._obstacles.put(report)
-            self._count_report(report.frame)
-        return report
+        """Send a scan as an obstacle report in the world frame (``agents.outbox``), using the
+        drone's state of the same frame; None on the ground or without that state."""
+        return self.outbox.scan(scan, self.recent.get(scan.frame))
 
     def report_person(self, sighting: PersonSighting) -> PersonReport | None:
-        """A sighting (heading frame) as a world-frame person report, using the drone's state
-        of the same frame; None (counted as dropped) without that state or out of the
-        detector's reach."""
-        state = self.recent.get(sighting.frame)
-        problem = sighting_problem(sighting, self.cfg.sensors, state)
-        if problem is not None or state is None:
-            self.bus.reject("sighting", self.bus.keys.drone_sighting(self.drone_id),
-                            str(problem))
-            return None
-        report = person_report(self.drone_id, sighting, state)
-        self._persons.put(report)
-        self._count_report(report.frame)
-        if self.coordinator_present is False:  # nobody heard it: again when it is back
-            self._unheard.append(report)
-        return report
-
-    def _file_update(self, update: MapUpdate) -> None:
-        self.map.check(update)
-        self._check_seq(update.seq)
-        self.inputs.add(update)
-
-    def _apply_update(self, update: MapUpdate) -> None:
-        if self.map.apply(update):
-            self._map_dirty = True
-
-    def _check_seq(self, seq: int) -> None:
-        problem = seq_problem(seq, self.cfg.map.update_hz, self.clock)
-        if problem is not None:
-            raise ValueError(problem)
-
-    def _load_snapshot(self, snapshot: MapSnapshot) -> None:
-        self._check_seq(snapshot.seq)
-        self.map.load(snapshot)
-        self.inputs.map_taken = max(self.inputs.map_taken, self.map.seq)
-
-    def _sync_map(self) -> None:
-        if self.map.needs_snapshot:
-            self.note_nondeterminism(f"map update {self.map.seq + 1} missing: asked for a "
-                                     "snapshot")
-            with self._waiting():
-                snapshot = self.bus.query(self.bus.keys.map_snapshot, MapSnapshot, timeout=1.0)
-            if snapshot is not None:
-                self._guard(self._load_snapshot, snapshot)
-                self._map_dirty = True
-
-    def _guard(self, apply: Callable[[Any], None], msg: object) -> None:
-        try:
-            apply(msg)
-        except ValueError as exc:  # a well-formed message that does not fit our map
-            self.bus.reject("map", self.bus.keys.map_update, str(exc))
+        """Send a sighting as a world-frame person report (``agents.outbox``), using the
+        drone's state of the same frame; None without that state or out of reach."""
+        return self.outbox.person(sighting, self.recent.get(sighting.frame),
+                                  unheard=self.coordinator_present is False)
 
     def state_problem(self, state: DroneState) -> str | None:
         """Why ``state`` cannot be the world's (the codec checked its form), or None."""
@@ -341,16 +215,13 @@ class AgentNode:
         """File everything in the inbox (waiting up to ``timeout`` wall s for something to
         arrive) and return the newest state whose frame's inputs are all held, having acted on
         them (``agents.inputs``); None while it waits for one."""
-        with self._waiting():
-            items = drain(self.inbox, timeout)
-        for msg in items:
-            self._file(msg)
+        self.file_inbox(timeout)
         while self.recent:  # forget the oldest (states come in frame order)
             oldest = next(iter(self.recent))
             if oldest >= self.last_frame - RECENT_FRAMES:
                 break
             del self.recent[oldest]
-        self._sync_map()
+        self.map_link.sync(self.clock)
         frame = self.inputs.newest()
         if frame is None:
             return None
@@ -402,7 +273,14 @@ class AgentNode:
         for task in due.tasks:
             self.take_task(task)
         for update in due.updates:
-            self._apply_update(update)
+            self.map_link.apply(update)
+
+    def file_inbox(self, timeout: float) -> None:
+        """File everything in the inbox, waiting up to ``timeout`` wall s for something."""
+        with self._waiting():
+            items = drain(self.inbox, timeout)
+        for msg in items:
+            self._file(msg)
 
     def _file(self, msg: object) -> None:
         """Check one message from the inbox and hold it until due (or act on it at once: the
@@ -415,7 +293,7 @@ class AgentNode:
             self.recent[msg.frame] = msg
             self.newest_frame = max(self.newest_frame, msg.frame)
             self.clock = max(self.clock, msg.sim_time)
-            self._state_wall = self._world_heard = self.wall_clock()
+            self._state_wall = self.world_heard = self.wall_clock()
             if msg.frame > self.last_frame:
                 self.inputs.add(msg)
         elif isinstance(msg, LidarScan | PersonSighting):
@@ -438,7 +316,7 @@ class AgentNode:
             else:
                 self.inputs.add(msg)
         elif isinstance(msg, MapUpdate):
-            self._guard(self._file_update, msg)
+            self.map_link.file(msg, self.clock)
         elif isinstance(msg, Tick):
             self._coordinator_heard = self.wall_clock()
             self.coordinator_responsive = True
@@ -452,7 +330,7 @@ class AgentNode:
                     self.final_frame = msg.frame  # the world flies no further
         elif isinstance(msg, Beat):
             if msg.sender == WORLD:
-                self._world_heard = self.wall_clock()
+                self.world_heard = self.wall_clock()
             else:
                 self._coordinator_heard = self.wall_clock()
                 self.coordinator_responsive = True
@@ -486,15 +364,13 @@ class AgentNode:
             return
         if present:
             log.info("%s: the coordinator is back: going on (%d person reports sent again)",
-                     self.drone_id, len(self._unheard))
+                     self.drone_id, len(self.outbox.unheard))
             self.note_nondeterminism("the coordinator was gone and is back")
             self.coordinator_responsive = True
             if self.last_frame in self.recent:  # it hears at once how far we got
-                self._send_status(self.recent[self.last_frame])
+                self.outbox.status(self.recent[self.last_frame], self.flight)
             self.flight.resume()
-            for report in self._unheard:
-                self._persons.put(report)
-            self._unheard.clear()
+            self.outbox.send_unheard()
         else:
             log.warning("%s: the coordinator is gone: finishing the cell ahead, then holding",
                         self.drone_id)
@@ -507,61 +383,9 @@ class AgentNode:
 
     def run(self, stop: threading.Event) -> Outcome:
         """Fly until landed after arriving, the sim-time limit, the world's loss, or ``stop``;
-        then withdraw the liveliness token, so that the world no longer waits for this agent."""
-        self.heartbeat = Heartbeat(self.bus, self.drone_id, step_cpu_s=2 * STEP_CPU_S)
-        try:
-            self._await_coordinator(stop)
-            return self._fly(stop)
-        finally:
-            self.heartbeat.close()
-            self.heartbeat = None  # the loop's thread is done: its CPU clock is gone
-            self._token.undeclare()
+        then withdraw the liveliness token (``agents.loop``)."""
+        return loop.run(self, stop)
 
-    def _await_coordinator(self, stop: threading.Event) -> None:
-        """A task flight first waits (``sim.startup_timeout_s``) for the coordinator: it must
-        follow its ticks from the first."""
-        deadline = self.wall_clock() + self.cfg.sim.startup_timeout_s
-        while self.expects_coordinator and not self.coordinator_present and not stop.is_set():
-            if self.wall_clock() > deadline:
-                self.note_nondeterminism("started without the coordinator after "
-                                         f"{self.cfg.sim.startup_timeout_s:g} s")
-                return
-            with self._waiting():
-                items = drain(self.inbox, 0.1)
-            for msg in items:
-                self._file(msg)
-
-    def _fly(self, stop: threading.Event) -> Outcome:
-        first_wait = self.cfg.sim.startup_timeout_s + self.cfg.flight.world_timeout_s
-        self._world_heard = self.wall_clock()
-        while not stop.is_set():
-            state = self.next_state(0.1)
-            if (self.final_frame is not None and self.last_frame + 1 >= self.final_frame) or (
-                    self.phase.final and self.final_frame is None):
-                log.info("%s: mission %s, mode %s", self.drone_id, self.phase.value,
-                         self.flight.mode.value)
-                return Outcome.MISSION_OVER
-            gone = self.world_gone_at
-            if gone is not None and self.wall_clock() - gone > WORLD_GRACE_S:
-                log.error("%s: the world process is gone (its liveliness token vanished); "
-                          "nothing left to fly", self.drone_id)
-                return Outcome.WORLD_LOST
-            if state is None:
-                quiet = self.wall_clock() - self._world_heard
-                if quiet > (first_wait if self.last_frame < 0 else self.cfg.flight.world_timeout_s):
-                    log.error("%s: no state from the world for %.1f s", self.drone_id, quiet)
-                    return Outcome.WORLD_LOST
-                continue
-            self.step(state)
-            if self.heartbeat is not None:
-                self.heartbeat.progress(state.frame)
-            end = self.flight.ended(state.sim_time)
-            if end is FlightEnd.UNREACHABLE:
-                log.error("%s: target %s unreachable: %s", self.drone_id, self.flight.target,
-                          self.flight.detail)
-            elif end is FlightEnd.TIME_LIMIT:
-                log.error("%s: not done after %.1f s of sim time (mode %s)", self.drone_id,
-                          self.cfg.flight.time_limit_s, self.flight.mode.value)
-            if end is not None:
-                return Outcome(end.value)
-        return Outcome.STOPPED
+    def withdraw(self) -> None:
+        """Withdraw the liveliness token: the world no longer waits for this agent."""
+        self._token.undeclare()

@@ -52,7 +52,7 @@ def test_the_world_gone_ends_the_run_after_the_grace_by_the_given_clock(make_bus
                                                                        ) -> None:
     node = AgentNode(CFG, make_bus("agent-d1"), "d1", None, clock=Ticks(step=0.3))
     node.inbox.put(Presence(WORLD, False))
-    with caplog.at_level(logging.ERROR, logger="agents.node"):
+    with caplog.at_level(logging.ERROR, logger="agents.loop"):
         assert node.run(threading.Event()) is Outcome.WORLD_LOST
     assert "the world process is gone" in caplog.text
 
