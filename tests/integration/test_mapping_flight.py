@@ -7,6 +7,8 @@ import numpy as np
 
 from common.config import load_config
 from common.grid import Cell
+from common.messages import MapUpdate
+from common.replica import MapReplica
 from tests.integration.harness import fly_agents
 from world.forest import Forest
 
@@ -18,6 +20,9 @@ def test_a_flight_past_trunks_maps_them_occupied_and_the_beams_free(make_bus, mi
                              "flight.hold_s": 60.0, "sim.cmd_timeout_s": 5.0,
                              "forest.width_m": 12.0, "forest.height_m": 12.0})
     forest = Forest(12.0, 12.0, TRUNKS, np.zeros((0, 2)), 8.0)
+    listener = make_bus("listener")
+    updates: list[MapUpdate] = []
+    listener.subscribe(listener.keys.map_update, MapUpdate, lambda _k, u: updates.append(u))
     flight = fly_agents(cfg, make_bus, {"d1": (8.0, 8.0, 1.5)}, forest=forest,
                         coordinator=True)
     coord = flight.coordinator
@@ -34,7 +39,12 @@ def test_a_flight_past_trunks_maps_them_occupied_and_the_beams_free(make_bus, mi
     shared = coord.state.map
     assert np.all(states[shared.geometry.index_of(path)] == Cell.FREE)  # the beams' free space
     agent = flight.agents["d1"]
-    for _ in range(10):  # let the last map update reach the agent's replica
-        agent.next_state(0.1)
-    assert agent.map.seq == coord.state.map.seq
-    assert np.array_equal(agent.map.states, coord.state.map.published)
+    # the agent took every update the coordinator's ticks let in before the world stopped
+    # (the last ticks' act at frames the world no longer flew)
+    assert 1 <= agent.map.seq == agent.inputs.map_seq <= coord.state.map.seq
+    shared_then = MapReplica(shared.geometry)
+    for update in sorted(updates, key=lambda u: u.seq):
+        if update.seq <= agent.map.seq:
+            shared_then.apply(update)
+    assert shared_then.seq == agent.map.seq
+    assert np.array_equal(agent.map.states, shared_then.states)
