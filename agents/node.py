@@ -69,6 +69,7 @@ __all__ = ["AgentNode", "Outcome", "Presence"]  # (``Outcome``, ``Presence``: ag
 log = logging.getLogger(__name__)
 RECENT_FRAMES = 48  # states kept to transform scans that arrive late
 INPUT_WAIT_S = 5.0  # wall s a frame waits for an input the world or the coordinator announced
+STATUS_AGAIN_S = 0.5  # wall s between statuses sent again to a coordinator just back
 
 
 class AgentNode:
@@ -85,6 +86,8 @@ class AgentNode:
         self.inputs = Inputs()
         self.nondeterminism: list[dict] = []  # what a wall-clock bound decided: sim s, why
         self.heartbeat: Heartbeat | None = None  # while ``run`` runs
+        self._rejoining = False  # the coordinator is back and has not ticked yet
+        self._resent = -float("inf")  # wall time the last status was sent again
         self.final_frame: int | None = None  # a tick's frame with a final phase: fly no further
         self.coordinator_responsive = True  # it ticked or beat in time when last waited for
         self._coordinator_heard = -float("inf")  # wall time of its newest tick or beat
@@ -230,6 +233,10 @@ class AgentNode:
         if missing is not None:
             if self._waiting_since is None or self._waiting_since[0] != frame:
                 self._waiting_since = (frame, self.wall_clock())
+            if missing.startswith("tick") and self._rejoining and (
+                    self.wall_clock() - self._resent >= STATUS_AGAIN_S):
+                self._resent = self.wall_clock()
+                self.outbox.status_again()  # a coordinator just back starts from our status
             if missing.startswith("tick") or (
                     self.wall_clock() - self._waiting_since[1] < INPUT_WAIT_S):
                 return None  # (the coordinator is alive: ``_still_synced``)
@@ -324,7 +331,7 @@ class AgentNode:
             if problem is not None:
                 self.bus.reject("tick", self.bus.keys.mission_tick, problem)
             elif msg.frame > self.last_frame and self.coordinator_present:
-                self._ticked = True
+                self._ticked, self._rejoining = True, False
                 self.inputs.add(msg)
                 if MissionPhase(msg.phase).final and self.final_frame is None:
                     self.final_frame = msg.frame  # the world flies no further
@@ -367,6 +374,7 @@ class AgentNode:
                      self.drone_id, len(self.outbox.unheard))
             self.note_nondeterminism("the coordinator was gone and is back")
             self.coordinator_responsive = True
+            self._rejoining = True  # until its first tick: it may not hear us at once
             if self.last_frame in self.recent:  # it hears at once how far we got
                 self.outbox.status(self.recent[self.last_frame], self.flight)
             self.flight.resume()

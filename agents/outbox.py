@@ -23,6 +23,7 @@ from agents.validation import scan_problem, sighting_problem
 from common.bus import Bus
 from common.config import MissionConfig
 from common.messages import (
+    AgentStatus,
     DroneState,
     LidarScan,
     ObstacleReport,
@@ -41,6 +42,7 @@ class Outbox:
         self.drone_id = drone_id
         keys = bus.keys
         self._status = bus.publisher(keys.drone_status(drone_id))
+        self.last_status: AgentStatus | None = None
         self._obstacles = bus.publisher(keys.drone_obstacles(drone_id))
         self._persons = bus.publisher(keys.drone_person(drone_id))
         self._reported: StatusKey | None = None  # of the last status sent
@@ -90,10 +92,16 @@ class Outbox:
     def status(self, state: DroneState, flight: Flight) -> None:
         """A status as of ``state``'s frame, counting the reports sent since the last one."""
         self._reported = status_key(flight)
-        self._status.put(agent_status(self.drone_id, state, flight,
-                                      sum(self.bus.dropped.values()), self._since,
-                                      self._reports))
+        self.last_status = agent_status(self.drone_id, state, flight,
+                                        sum(self.bus.dropped.values()), self._since,
+                                        self._reports)
+        self._status.put(self.last_status)
         self._since, self._reports = state.frame + 1, 0
+
+    def status_again(self) -> None:
+        """The last status once more (to a coordinator just back, which may have missed it)."""
+        if self.last_status is not None:
+            self._status.put(self.last_status)
 
     def send_unheard(self) -> None:
         """Send again the person reports the coordinator did not hear, and forget them."""
