@@ -211,7 +211,7 @@ class CoordinatorNode:
         """Whether tick ``tick`` can be decided: every awaited agent's reports and statuses of
         the frames it hears have come (without any, the world got that far); the first one
         waits for every agent of the mission (at most ``sim.startup_timeout_s``)."""
-        if tick == 0 and not self.recovered:
+        if tick == 0 and not self.recovered and self.dispatch:  # (goto flights: no rescuers)
             missing = [d for d in self.cfg.all_drone_ids if d not in self.present]
             if missing:
                 if self.clock() - self._started_at < self.cfg.sim.startup_timeout_s:
