@@ -143,7 +143,11 @@ class Hearing:
 
     def ready(self, tick: int) -> bool:
         """Whether every awaited agent's reports and statuses of the frames tick ``tick``
-        hears have come (without any agent to wait for: whether the world got that far)."""
+        hears have come (without any agent to wait for: whether the world got that far).
+        Never before the world was heard: it declares its subscriptions before it beats or
+        speaks, so a tick published earlier could miss it, and it would wait for it forever."""
+        if self.world_frame < 0:
+            return False
         last = decided_at(tick) - 1
         awaited = self.awaited()
         if not awaited:

@@ -209,10 +209,12 @@ class CoordinatorNode:
 
     def ready(self, tick: int) -> bool:
         """Whether tick ``tick`` can be decided: every awaited agent's reports and statuses of
-        the frames it hears have come (without any, the world got that far); the first one
-        waits for every agent of the mission (at most ``sim.startup_timeout_s``)."""
-        if tick == 0 and not self.recovered and self.dispatch:  # (goto flights: no rescuers)
-            missing = [d for d in self.cfg.all_drone_ids if d not in self.present]
+        the frames it hears have come (without any, the world got that far; never before the
+        world was heard); the first one waits, at most ``sim.startup_timeout_s``, for every
+        agent it expects: the scouts, and the rescue drones if it dispatches them."""
+        if tick == 0 and not self.recovered:
+            expected = self.cfg.all_drone_ids if self.dispatch else self.cfg.drone_ids
+            missing = [d for d in expected if d not in self.present]
             if missing:
                 if self.clock() - self._started_at < self.cfg.sim.startup_timeout_s:
                     return False

@@ -3,7 +3,8 @@ report and status of the frames it hears has come, and acts on them in a fixed o
 
 from __future__ import annotations
 
-from coordinator.ledger import Held, Ledger
+from common.messages import WORLD, EventKind, WorldEvent
+from coordinator.ledger import Hearing, Held, Ledger
 
 
 def test_a_frame_is_covered_once_the_status_chain_reaches_it_and_its_reports_came() -> None:
@@ -53,3 +54,13 @@ def test_held_messages_come_out_by_frame_kind_and_sender_whatever_the_arrival() 
     held.add(4, "person", "d2", "k", "p4-d2")
     assert [m for _, _, m in held.take(8)] == ["p4-d2", "r5-d1", "r5-d2", "s5-d1"]
     assert len(held) == 1 and held.take(9) == [] and len(held.take(10)) == 1
+
+
+def test_no_tick_is_decided_before_the_world_was_heard_even_with_every_agent_present() -> None:
+    hearing = Hearing(("d1",))
+    hearing.present.add("d1")
+    assert not hearing.ready(0)  # the world may not be listening yet: it would miss tick 0
+    hearing.world_event(WorldEvent(WORLD, 0, 0.0, EventKind.STARTED, "", "2 drones"))
+    assert hearing.ready(0) and not hearing.ready(1)  # the agent's chain covers no frame yet
+    hearing.ledgers["d1"].status(0, 3, reports=0)
+    assert hearing.ready(1)

@@ -9,7 +9,7 @@ from pathlib import Path
 from common.clock import WORLD_GRACE_S
 from common.config import load_config
 from common.keys import AGENT_ROLE
-from common.messages import MissionPhase
+from common.messages import WORLD, Beat, MissionPhase
 from coordinator.node import RECOVERY_GRACE_S, SNAPSHOT_EVERY_S, CoordinatorNode
 
 
@@ -37,12 +37,24 @@ def step_until(node: CoordinatorNode, condition, timeout: float = 5.0) -> bool:
     return bool(condition())
 
 
+def hear_the_world(node: CoordinatorNode, make_bus) -> None:
+    """A world beats at frame 0: it listens for ticks, so the node may decide its first."""
+    beat = make_bus("world").publisher(node.bus.keys.beat(WORLD))
+
+    def heard() -> bool:
+        beat.put(Beat(WORLD, 0))
+        return node.hearing.world_frame >= 0
+
+    assert step_until(node, heard)
+
+
 def test_the_scouts_present_start_once_the_startup_timeout_has_passed_on_its_clock(
         make_bus, mission) -> None:
     clock = ManualClock()
     node = CoordinatorNode(config(mission, drones=2), make_bus("coordinator"), clock=clock)
     agent = make_bus("agent")
     token = agent.declare_token(AGENT_ROLE, "d1")  # d2 never shows up
+    hear_the_world(node, make_bus)
     assert step_until(node, lambda: "d1" in node.present)
     node.step(0.0)
     assert node.dispatcher.phase is MissionPhase.WAITING  # d2 may still come
@@ -63,6 +75,9 @@ def test_the_mission_is_journaled_when_it_changes_and_snapshots_follow_the_clock
     assert node.journal is not None and node.journal.records == 0  # nothing happened yet
     agent = make_bus("agent")
     token = agent.declare_token(AGENT_ROLE, "d1")
+    assert step_until(node, lambda: "d1" in node.present)
+    assert node.dispatcher.phase is MissionPhase.WAITING  # the world is not heard yet
+    hear_the_world(node, make_bus)
     assert step_until(node, lambda: node.dispatcher.phase is MissionPhase.SCANNING)
     assert node.journal.records == 1  # the mission, once (its first tick started it)
     for _ in range(5):
@@ -82,6 +97,7 @@ def test_a_restarted_coordinator_without_a_world_ends_the_mission_aborted(
                             clock=ManualClock())
     agent = make_bus("agent")
     token = agent.declare_token(AGENT_ROLE, "d1")
+    hear_the_world(first, make_bus)
     assert step_until(first, lambda: first.dispatcher.phase is MissionPhase.SCANNING)
     token.undeclare()  # the agent dies with the first coordinator
     clock = ManualClock(step=0.05)  # time passes as the node looks at it
