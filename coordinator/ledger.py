@@ -36,7 +36,7 @@ class Claim:
 class Ledger:
     """One agent's chain of statuses and the reports come of each frame. ``covered`` is the
     last frame the chain reaches without a gap (None: nothing heard since the coordinator
-    started over from its journal, so the first status heard starts the chain)."""
+    started over from its journal, so the chain starts after the first status heard)."""
 
     covered: int | None = -1
     claims: list[Claim] = field(default_factory=list)  # not yet seen to be met
@@ -48,9 +48,12 @@ class Ledger:
         self.received[frame] += 1
 
     def status(self, since: int, frame: int, reports: int) -> None:
-        """A status covering frames ``since`` to ``frame`` with ``reports`` reports came."""
+        """A status covering frames ``since`` to ``frame`` with ``reports`` reports came. The
+        first one heard since a restart starts the chain after it: the reports it counts may
+        have been sent before the coordinator listened, and would be waited for forever."""
         if self.covered is None:
-            self.covered = since - 1
+            self.covered = frame
+            return
         if frame <= self.covered:
             return  # a status already covered (sent again, or before a restart)
         self.waiting[since] = Claim(since, frame, reports)

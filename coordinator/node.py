@@ -98,11 +98,11 @@ class CoordinatorNode:
         self.next_tick = 0  # the tick to decide next
         self.heartbeat: Heartbeat | None = None  # while ``run`` runs
         keys, put = bus.keys, self._inbox.put
-        topics: list[tuple[str, str, type]] = [
+        topics: list[tuple[str, str, type]] = [  # the reports first: a status counts them
             ("report", keys.all_drones("obstacles"), ObstacleReport),
+            *([("person", keys.all_drones("person"), PersonReport)] if dispatch else []),
             ("status", keys.all_drones("status"), AgentStatus),
-            ("event", keys.world_event, WorldEvent), ("beat", keys.beat(WORLD), Beat),
-            *([("person", keys.all_drones("person"), PersonReport)] if dispatch else [])]
+            ("event", keys.world_event, WorldEvent), ("beat", keys.beat(WORLD), Beat)]
         for what, key_expr, cls in topics:
             bus.subscribe(key_expr, cls, self._sink(what))
         bus.watch_presence(AGENT_ROLE, cfg.all_drone_ids,

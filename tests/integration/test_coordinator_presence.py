@@ -13,6 +13,7 @@ from common.config import load_config
 from common.keys import AGENT_ROLE
 from common.messages import WORLD, MissionPhase
 from coordinator.node import CoordinatorNode
+from tests.integration.harness import WorldPace
 from tests.integration.test_presence import presence_drops, rogue_tokens, wait_until
 
 
@@ -27,8 +28,9 @@ def test_the_coordinator_is_not_fooled_by_rogue_tokens(make_bus, mission, tmp_pa
     lost: list[bool] = []
     run = threading.Thread(target=lambda: lost.append(coord.run(stop)), daemon=True)
     run.start()
+    pace = WorldPace(world)  # the world beats: it listens for ticks
     try:
-        assert wait_until(lambda: coord.dispatcher.phase is MissionPhase.SCANNING)
+        assert wait_until(lambda: pace.beat() or coord.dispatcher.phase is MissionPhase.SCANNING)
         rogue_tokens(rogue)
         # the coordinator watches the world's and the agents' prefixes: three rogue tokens
         assert wait_until(lambda: coord.dispatcher.degradation.invalid_presence == 3)

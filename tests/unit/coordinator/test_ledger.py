@@ -26,13 +26,15 @@ def test_a_status_beyond_a_gap_waits_for_the_one_before_it() -> None:
     assert ledger.covers(7)
 
 
-def test_after_a_restart_the_first_status_heard_starts_the_chain() -> None:
+def test_after_a_restart_the_chain_starts_after_the_first_status_heard() -> None:
     ledger = Ledger(covered=None)
     assert not ledger.covers(-1)
-    ledger.status(400, 403, reports=1)
-    assert not ledger.covers(403)
-    ledger.report(402)
-    assert ledger.covers(403)
+    ledger.status(400, 403, reports=1)  # its report may have gone out before anyone listened
+    assert ledger.covers(403) and not ledger.covers(404)
+    ledger.status(404, 407, reports=1)
+    assert not ledger.covers(407)
+    ledger.report(406)
+    assert ledger.covers(407)
 
 
 def test_reports_ahead_of_the_chain_are_kept_until_a_status_claims_them() -> None:
