@@ -346,7 +346,8 @@ class WorldNode:
         if self.cfg.sim.lockstep:
             self._gather()
         self._apply()
-        self.physics.step(self.cfg.sim.steps_per_frame)
+        self.physics.step(self.cfg.sim.steps_per_frame,
+                          self.perception.physics_tick if self.perception else None)
         self.frame += 1
         if self.packages:
             watch_packages(self.physics, self.packages, self.sim_time)

@@ -21,6 +21,7 @@ from common.config import MissionConfig
 from common.frames import yaw_of
 from common.messages import WORLD, LidarScan, PersonSighting
 from common.seeds import sensor_rng
+from common.separation import SeparationRecord
 from world.coverage import RESOLUTION_M, GroundCoverage, detector_every, write_npz
 from world.forest import Forest
 from world.physics import PERSON_SIZE, BodyState, Physics
@@ -74,6 +75,7 @@ class Perception:
             [forest.persons, np.full(len(forest.persons), PERSON_SIZE[2])]) \
             if len(forest.persons) else np.zeros((0, 3))
         self.records = {d: DroneRecord() for d in drone_ids}
+        self.separation = SeparationRecord(tuple(drone_ids))
         self.trunks_hit: set[int] = set()
         self._touching: list[set[int]] = [set() for _ in drone_ids]
         self.coverage = GroundCoverage(forest, sensors, RESOLUTION_M, drone_ids)
@@ -142,6 +144,10 @@ class Perception:
             rec.trajectory.append((t, x, y, z))
         self._last[i] = (t, x, y, z)
 
+    def physics_tick(self) -> None:
+        """After every physics step: the separation between the drones (``common.separation``)."""
+        self.separation.observe(self.physics.steps * self.physics.dt, self.physics.positions())
+
     def judge(self, t: float, states: list[BodyState]) -> list[tuple[str, str]]:
         """New collisions after this frame's physics, as (drone id, what it hit); updates each
         drone's clearance."""
@@ -184,7 +190,8 @@ class Perception:
         return None
 
     def results(self) -> dict:
-        """Per-drone collisions and clearance, and which trunks any beam hit (for recall)."""
+        """Per-drone collisions and clearance, the separation between drones, and which trunks
+        any beam hit (for recall)."""
         return {"drones": {d: {"collisions": r.collisions,
                                "min_clearance_m": (None if math.isinf(r.min_clearance_m)
                                                    else round(r.min_clearance_m, 4)),
@@ -192,6 +199,7 @@ class Perception:
                                "scans": r.scans, "sightings": r.sightings,
                                "distance_m": round(r.distance_m, 3)}
                            for d, r in self.records.items()},
+                "separation": self.separation.results(),
                 "trunks_hit": sorted(self.trunks_hit),
                 "ground_coverage": self.coverage.results()}
 

@@ -6,7 +6,7 @@ worlds can live in one process. Forces follow the rotor model of ``common.drone`
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -85,8 +85,9 @@ class Physics:
     def rpm(self, index: int) -> np.ndarray:
         return self._rpm[index].copy()
 
-    def step(self, n: int = 1) -> None:
-        """Advance ``n`` physics steps, applying every drone's rotor forces at each step."""
+    def step(self, n: int = 1, each: Callable[[], None] | None = None) -> None:
+        """Advance ``n`` physics steps, applying every drone's rotor forces at each step, and
+        calling ``each`` after every step (``self.steps`` counts them)."""
         c, frame = self.client, p.LINK_FRAME
         squared = self._rpm**2
         # the same lift vectors [N; body] and yaw torques [N m; body] at every step
@@ -101,7 +102,15 @@ class Physics:
                     force(body, -1, lift, at, frame, physicsClientId=c)
                 torque(body, -1, yaw, frame, physicsClientId=c)
             p.stepSimulation(physicsClientId=c)
-        self.steps += n
+            self.steps += 1
+            if each is not None:
+                each()
+
+    def positions(self) -> np.ndarray:
+        """Every drone's position, rows x, y, z [m; world]."""
+        c = self.client
+        return np.array([p.getBasePositionAndOrientation(b, physicsClientId=c)[0]
+                         for b in self.drones])
 
     def add_forest(self, trees: np.ndarray, tree_height: float, persons: np.ndarray) -> None:
         """Static trunks (rows x, y, radius [m]) as compound bodies of up to

@@ -42,6 +42,7 @@ from common.messages import (
 from common.replica import MapReplica
 from coordinator.dashboard.drones import DroneRow, DroneTrack, Link, Role
 from coordinator.dashboard.event_texts import cell_unreachable_text, lost_text, world_event_text
+from coordinator.dashboard.separation import SeparationWatch
 
 EVENT_LINES = 200
 RTF_WINDOW_S = 10.0  # wall s over which the real-time factor is measured
@@ -107,6 +108,7 @@ class DashboardState:
                 self.drones[d] = DroneTrack.of(d, role, i)
         self.events: list[EventLine] = []  # in sim-time order, the last ``event_lines``
         self.persons: dict[int, PersonMark] = {}
+        self.separation = SeparationWatch()
         self.drone_cells: dict[str, int] = {}
         self._rtf_samples: deque[tuple[float, float]] = deque()
         self._scan_samples: deque[tuple[float, int]] = deque()
@@ -281,6 +283,7 @@ class DashboardState:
         track = self._track(msg.drone_id)
         if track is not None and track.on_state(msg, wall_s):
             self._advance(msg.sim_time, wall_s)
+            self.separation.on_state(msg)
 
     def _on_status(self, msg: AgentStatus, wall_s: float) -> None:
         track = self._track(msg.sender)

@@ -86,6 +86,15 @@ def flying_text(state: DashboardState) -> str:
     return text + (f" ({failsafe} failsafe)" if failsafe else "")
 
 
+def separation_text(state: DashboardState) -> str:
+    """``sep 1.42 (d1-d2 at 26.8 s)``: the separation rule's lowest value heard (``-``: never
+    two drones airborne in one frame); below 1 the rule was broken."""
+    w = state.separation
+    if w.pair is None or w.sim_time is None:
+        return "sep -"
+    return f"sep {w.minimum:.2f} ({w.pair[0]}-{w.pair[1]} at {w.sim_time:.1f} s)"
+
+
 def status_line(state: DashboardState, now_wall_s: float) -> str:
     """One plain line: phase, sim time, coverage, drones flying, persons, real-time factor,
     invalid messages the coordinator and the agents dropped."""
@@ -95,7 +104,7 @@ def status_line(state: DashboardState, now_wall_s: float) -> str:
     return (f"{state.phase or 'no status'} | sim {state.sim_time:.1f} s"
             f" | coverage {'-' if cov is None else f'{100 * cov:.1f} %'}"
             f" | {eta_text(state, now_wall_s)}"
-            f" | flying {flying_text(state)}"
+            f" | flying {flying_text(state)} | {separation_text(state)}"
             f" | persons {found} found {served} served | rtf {_num(rtf, 2)}"
             f" | dropped {sum(state.dropped_by().values())}")
 
@@ -123,6 +132,8 @@ def header(state: DashboardState, now_wall_s: float) -> Panel:
         f"  RTF {_num(state.rtf(now_wall_s), 2)}x",
         f"  persons {found} found / {served} served",
         f"  flying {flying_text(state)}", no_wrap=True, overflow="ellipsis")
+    low = state.separation.minimum < 1.0
+    text.append(f"  {separation_text(state)}", "bold red" if low else "")
     for role, label in ((WORLD, "world"), (COORDINATOR, "coord")):
         up = state.processes.get(role)
         text.append(f"  {label} ")

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -242,12 +243,34 @@ def evaluate_run(run_dir: Path, wall_s: float | None = None) -> dict:
     bus, bus_timing = bus_figures(run_dir, world, coord)
     report.update(
         collisions=sum(len(d["collisions"]) for d in world["drones"].values()),
-        drones=list(drones.values()),
+        **safety_figures(world), drones=list(drones.values()),
         map=map_quality(geometry, saved["states"], trees, np.asarray(world["trunks_hit"], int)),
         planning=planning, bus=bus)
     out = with_determinism(with_degradation(report, run_dir, coord, world), run_dir)
     out["timing"] = timing_figures(run_dir, sim_s, wall_s, planning_cpu, coord, bus_timing)
     return out
+
+
+def safety_figures(world: dict) -> dict:
+    """The report's ``contacts`` (the collisions by what was hit: ``drone`` counts each
+    drone-drone contact once, from both sides), ``separation`` (``common.separation``'s record,
+    None for a world without one) and ``min_trunk_clearance_m`` over every drone (from its
+    centre to a trunk's skin; None if no drone flew among the trunks)."""
+    kinds: Counter[str] = Counter()
+    pairs = set()  # a contact between two drones, seen by both at one sim time
+    for drone, record in world["drones"].items():
+        for c in record["collisions"]:
+            kind, *other = c["with"].split()
+            if kind == "drone":
+                pairs.add((*sorted((drone, *other)), c["sim_time_s"]))
+            else:
+                kinds[kind] += 1
+    kinds["drone"] = len(pairs)
+    clearances = [d["min_clearance_m"] for d in world["drones"].values()
+                  if d.get("min_clearance_m") is not None]
+    return {"contacts": {k: kinds[k] for k in ("tree", "drone", "person", "ground")},
+            "separation": world.get("separation"),
+            "min_trunk_clearance_m": min(clearances) if clearances else None}
 
 
 def timing_figures(run_dir: Path, sim_s: float, wall_s: float | None, planning_cpu: dict,

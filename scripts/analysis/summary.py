@@ -118,6 +118,24 @@ def _coverage(report: Mapping) -> list[str]:
     return [*lines, line]
 
 
+def _separation(report: Mapping) -> list[str]:
+    """The separation between drones and the clearance to trunks, where the report has them."""
+    sep = report.get("separation")
+    lines = []
+    if sep and sep.get("minimum") is not None:
+        broke = sep["violations"]
+        lines.append(f"- Separation: lowest {sep['minimum']:.2f} (1 or more keeps the rule), "
+                     f"{sep['pair'][0]} and {sep['pair'][1]} at {sep['sim_time_s']:.2f} s; "
+                     f"{broke} of {sep['ticks']} physics ticks below 1"
+                     + (" **(the rule was broken)**" if broke else ""))
+    elif sep:
+        lines.append("- Separation: never two drones airborne at once")
+    if report.get("min_trunk_clearance_m") is not None:
+        lines.append(f"- Closest to a trunk's skin: {report['min_trunk_clearance_m']:.3f} m "
+                     "(from a drone's centre)")
+    return lines
+
+
 def _health(report: Mapping) -> list[str]:
     lines = []
     if "collisions" in report:
@@ -125,6 +143,7 @@ def _health(report: Mapping) -> list[str]:
                if d.get("collisions")]
         lines.append(f"- Collisions: {report['collisions']}" + (f" ({', '.join(hit)})"
                                                                 if hit else ""))
+    lines += _separation(report)
     m = report.get("map")
     if m:
         lines.append(f"- Map: recall {_num(m.get('recall'), '.3f')}, precision "

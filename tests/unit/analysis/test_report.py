@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from common.grid import Cell
-from scripts.analysis.evaluation import evaluate_run
+from scripts.analysis.evaluation import evaluate_run, safety_figures
 from scripts.analysis.report import main, write_aborted_report, write_report
 
 ROOT = Path(__file__).resolve().parents[3]
@@ -64,6 +64,10 @@ def r1_track() -> np.ndarray:
     return np.array(rows)
 
 
+SEPARATION = {"minimum": 2.25, "pair": ["d1", "r1"], "sim_time_s": 4.5, "violations": 0,
+              "ticks": 4800, "radii_m": [0.5, 0.5, 0.4], "airborne_above_m": 0.3}
+
+
 def write_run(run_dir: Path) -> None:
     """Every file ``evaluate_run`` reads, for the run described in the module docstring."""
     states = np.full((4, 4), Cell.FREE, np.uint8)
@@ -76,9 +80,11 @@ def write_run(run_dir: Path) -> None:
     (run_dir / "world_results.json").write_text(json.dumps({
         "sim_time_s": 20.0,
         "drones": {"d1": {"distance_m": 10.0, "collisions": [], "min_clearance_m": 0.8},
-                   "d2": {"distance_m": 12.5, "collisions": [{"sim_time_s": 3.0}],
+                   "d2": {"distance_m": 12.5, "collisions": [{"sim_time_s": 3.0,
+                                                               "with": "tree"}],
                           "min_clearance_m": 0.1},
                    "r1": {"distance_m": 4.0, "collisions": [], "min_clearance_m": 1.2}},
+        "separation": SEPARATION,
         "trunks_hit": [0, 1],
         "packages": [{"drone": "r1", "dropped_at_s": 5.0, "landed_at_s": None,  # before
                       "position": [0.5, 3.5, 0.0]},
@@ -165,6 +171,9 @@ EXPECTED: dict[str, Any] = {
     ],
     "rescue_order": [1],
     "collisions": 1,
+    "contacts": {"tree": 1, "drone": 0, "person": 0, "ground": 0},
+    "separation": SEPARATION,
+    "min_trunk_clearance_m": 0.1,
     "drones": [
         {"id": "d1", "role": "scout", "distance_m": 10.0, "cells_scanned": 2, "collisions": 0,
          "min_clearance_m": 0.8},
@@ -207,7 +216,8 @@ def test_a_goto_run_has_no_mission_fields(tmp_path: Path) -> None:
     write_run(tmp_path)
     (tmp_path / "coordinator_results.json").write_text(json.dumps({}))
     report = evaluate_run(tmp_path)
-    assert list(report) == ["sim_time_s", "collisions", "drones", "map", "planning", "bus",
+    assert list(report) == ["sim_time_s", "collisions", "contacts", "separation",
+                            "min_trunk_clearance_m", "drones", "map", "planning", "bus",
                             "degraded", "deterministic", "nondeterminism", "degradation",
                             "timing"]
     assert report["degraded"] == [] and report["degradation"] == NOTHING_DEGRADED
@@ -493,3 +503,16 @@ def test_a_run_the_coordinator_ended_aborted_is_rewritten_in_full(
     again = json.loads((tmp_path / "report.json").read_text())
     assert again == first and again["timing"]["wall_time_s"] == 8.0
     assert (tmp_path / "summary.md").exists()
+
+
+def test_a_contact_between_two_drones_counts_once_apart_from_trunk_contacts() -> None:
+    world = {"drones": {
+        "d1": {"collisions": [{"sim_time_s": 3.0, "with": "drone r1"},
+                              {"sim_time_s": 7.0, "with": "tree"}], "min_clearance_m": 0.2},
+        "r1": {"collisions": [{"sim_time_s": 3.0, "with": "drone d1"},
+                              {"sim_time_s": 9.0, "with": "ground"}], "min_clearance_m": None},
+        "d2": {"collisions": [{"sim_time_s": 9.5, "with": "drone r1"}],
+               "min_clearance_m": 0.4}}}
+    out = safety_figures(world)
+    assert out["contacts"] == {"tree": 1, "drone": 2, "person": 0, "ground": 1}
+    assert out["min_trunk_clearance_m"] == 0.2 and out["separation"] is None

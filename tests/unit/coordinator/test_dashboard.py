@@ -327,7 +327,22 @@ def test_status_line_gives_phase_time_coverage_flying_persons_and_rtf(cfg) -> No
     state.on_message(KEY, mission_status(10.0, 20, persons=(1, 0)), 4.0)
     line = status_line(state, 5.0)
     assert line.startswith("scanning | sim 10.0 s | coverage 20.0 % | ETA -")
-    assert line.endswith("| flying 3/4 | persons 1 found 0 served | rtf - | dropped 0")
+    assert line.endswith("| flying 3/4 | sep 145.56 (d1-d2 at 10.0 s) | persons 1 found 0 "
+                         "served | rtf - | dropped 0")
+
+
+def test_the_lowest_separation_of_one_frame_shows_and_turns_red_below_1(cfg) -> None:
+    state = flying_state(cfg)  # scouts 6 m apart, r1 on the ground (the rule spares it)
+    assert state.separation.pair == ("d1", "d2")
+    state.on_message(KEY, drone_state("d1", 11.0, (9.0, 7.0, 3.5)), 1.0)
+    state.on_message(KEY, drone_state("r1", 11.0, (9.1, 7.0, 3.3)), 1.0)
+    assert state.separation.minimum == pytest.approx(0.1**2 / 0.25 + 0.2**2 / 0.16)
+    state.on_message(KEY, drone_state("d2", 12.0, (9.1, 7.0, 3.5)), 1.0)  # a frame alone
+    assert state.separation.pair == ("d1", "r1") and state.separation.sim_time == 11.0
+    header = render(state, 1.0, 160, 40).renderables[0].renderable
+    assert "sep 0.29 (d1-r1 at 11.0 s)" in header.plain
+    assert any("red" in str(span.style) for span in header.spans
+               if header.plain[span.start:span.end].startswith("  sep"))
 
 
 def test_the_drops_each_process_counted_show_in_the_event_log_and_the_plain_line(
