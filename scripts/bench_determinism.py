@@ -38,12 +38,13 @@ FLAGS = ("--no-dashboard", "--no-figures")
 KEPT = Path(tempfile.gettempdir()) / "bench_determinism_kept"  # run directories that differed
 
 
-def fly(tree: Path, seed: int, run_dir: Path) -> tuple[str, dict[str, Any]]:
-    """The default mission of ``seed`` flown by checkout ``tree``: its name and report."""
+def fly(tree: Path, seed: int, run_dir: Path, *options: str) -> tuple[str, dict[str, Any]]:
+    """The default mission of ``seed`` (with the launcher's ``options``) flown by checkout
+    ``tree``: its name and report."""
     mission = f"b{uuid.uuid4().hex[:10]}"
     env = {**os.environ, "PYTHONPATH": str(tree)}
-    proc = subprocess.run([sys.executable, "-P", "-m", "scripts.launch", *FLAGS, "--seed",
-                           str(seed), "--mission", mission, "--run-dir", str(run_dir)],
+    proc = subprocess.run([sys.executable, "-P", "-m", "scripts.launch", *FLAGS, *options,
+                           "--seed", str(seed), "--mission", mission, "--run-dir", str(run_dir)],
                           cwd=tree, env=env, capture_output=True, text=True, timeout=1800)
     if proc.returncode != 0:
         raise RuntimeError(f"seed {seed} in {tree}: exit {proc.returncode}\n{proc.stderr[-2000:]}")
