@@ -4,6 +4,7 @@ distinct results; and what determinism costs in speed, against another checkout.
     python scripts/bench_determinism.py --seeds 0 1 2 --runs 3
     python scripts/bench_determinism.py --seeds --base /tmp/base --rtf-runs 3 --rtf-seed 7
     python scripts/bench_determinism.py --seeds --base /tmp/base --behaviour 0 1 2
+    python scripts/bench_determinism.py --seeds --hogs 2
 
 Per seed: the number of distinct report digests (``report.json`` without ``timing``) and of
 recording digests (every key's payloads in order, heartbeats left out), the coverage-time
@@ -13,7 +14,9 @@ factor (``report.json``) of ``TREE`` (A) and of this checkout (B) in alternating
 A, B, A, B, ..., and B / A. Runs go through ``python -P -m scripts.launch`` with each
 checkout first on ``PYTHONPATH``. With ``--behaviour SEED ...`` and ``--base``: what must not
 change, per seed, flown once by each checkout: coverage time and area, map precision and
-recall, collisions, the least trunk clearance, each person's status and rescue path.
+recall, collisions, the least trunk clearance, each person's status and rescue path. With
+``--hogs N``: the ``--rtf-seed`` mission alone and beside N busy loops (same report and
+recording digests? drones lost?).
 """
 
 from __future__ import annotations
@@ -86,6 +89,33 @@ def repeatability(seeds: list[int], runs: int, scratch: Path) -> dict[str, Any]:
     return out
 
 
+def beside_hogs(seed: int, hogs: int, scratch: Path) -> dict[str, Any]:
+    """The default mission of ``seed`` alone, then beside ``hogs`` busy loops: the same report
+    and recording, and no drone lost?"""
+    runs: dict[str, dict[str, Any]] = {}
+    for label, n in (("alone", 0), (f"beside {hogs} hogs", hogs)):
+        loops = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n)]
+        try:
+            run_dir = scratch / f"hogs{n}"
+            mission, report = fly(ROOT, seed, run_dir)
+        finally:
+            for loop in loops:
+                loop.kill()
+        runs[label] = {"report": report_digest(report, mission),
+                       "recording": recording_digests(run_dir, mission),
+                       "outcome": report["outcome"], "coverage_time_s": report["coverage_time_s"],
+                       "losses": len(report["degradation"].get("losses", [])),
+                       "deterministic": report["deterministic"],
+                       "real_time_factor": real_time_factor(report)}
+        print(f"{label}: {report['outcome']}, coverage {report['coverage_time_s']:.3f} s, "
+              f"{runs[label]['losses']} lost, {runs[label]['real_time_factor']:.2f}x",
+              flush=True)
+    first, second = runs.values()
+    return {"seed": seed, "hogs": hogs, "same_report": first["report"] == second["report"],
+            "same_recording": first["recording"] == second["recording"],
+            **{k: {f: v for f, v in r.items() if f != "recording"} for k, r in runs.items()}}
+
+
 def cost(base: Path, seed: int, runs: int, scratch: Path) -> dict[str, Any]:
     rtf: dict[str, list[float]] = {"A": [], "B": []}
     for run in range(runs):
@@ -131,6 +161,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rtf-seed", type=int, default=7, help="seed of the speed runs (default 7)")
     ap.add_argument("--behaviour", type=int, nargs="*", default=[],
                     help="with --base: seeds to compare what must not change on")
+    ap.add_argument("--hogs", type=int, default=0, metavar="N",
+                    help="fly the --rtf-seed mission alone and beside N busy loops, and compare")
     ap.add_argument("--json", type=Path, default=None, help="write the figures here")
     args = ap.parse_args(argv)
     results: dict[str, Any] = {}
@@ -139,6 +171,8 @@ def main(argv: list[str] | None = None) -> int:
             results["repeatability"] = repeatability(args.seeds, args.runs, Path(tmp))
         if args.base is not None and args.rtf_runs:
             results["cost"] = cost(args.base.resolve(), args.rtf_seed, args.rtf_runs, Path(tmp))
+        if args.hogs:
+            results["hogs"] = beside_hogs(args.rtf_seed, args.hogs, Path(tmp))
         if args.base is not None and args.behaviour:
             results["behaviour"] = compare(args.base.resolve(), args.behaviour, Path(tmp))
     print(json.dumps(results, indent=2))
