@@ -65,6 +65,7 @@ class WorldNode:
         self.cfg = cfg
         self.clock = clock  # wall time: the bounds on waiting for agents, real-time pacing
         self.perception = perception
+        self._after_each_step = perception.tick if perception is not None else None
         self.run_dir = run_dir
         self.bus = bus
         self.physics = physics
@@ -346,8 +347,7 @@ class WorldNode:
         if self.cfg.sim.lockstep:
             self._gather()
         self._apply()
-        self.physics.step(self.cfg.sim.steps_per_frame,
-                          self.perception.physics_tick if self.perception else None)
+        self.physics.step(self.cfg.sim.steps_per_frame, self._after_each_step)
         self.frame += 1
         if self.packages:
             watch_packages(self.physics, self.packages, self.sim_time)

@@ -144,7 +144,7 @@ class Perception:
             rec.trajectory.append((t, x, y, z))
         self._last[i] = (t, x, y, z)
 
-    def physics_tick(self) -> None:
+    def tick(self) -> None:
         """After every physics step: the separation between the drones (``common.separation``)."""
         self.separation.observe(self.physics.steps * self.physics.dt, self.physics.positions())
 

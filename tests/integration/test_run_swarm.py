@@ -75,7 +75,12 @@ def test_two_scouts_scan_a_small_forest_completely_and_come_home(small_run) -> N
     assert report["coverage"]["area_fraction"] >= 0.99
     assert report["coverage"]["cells_scanned"] + report["coverage"]["cells_unreachable"] == \
         SMALL_CELLS
-    assert report["collisions"] == 0
+    assert report["collisions"] == 0 and not any(report["contacts"].values())
+    separation = report["separation"]  # judged at every physics tick, 240 Hz
+    assert separation["ticks"] == round(report["sim_time_s"] * 240)
+    assert separation["minimum"] is not None and separation["violations"] == 0
+    assert 0 < report["min_trunk_clearance_m"] == min(d["min_clearance_m"]
+                                                      for d in report["drones"])
     scouts = [d for d in report["drones"] if d["role"] == "scout"]
     assert {d["id"] for d in scouts} == {"d1", "d2"}
     assert all(d["distance_m"] > 20 and d["cells_scanned"] > 0 for d in scouts)
