@@ -31,4 +31,5 @@ class SeparationWatch:
         k = int(np.argmin(values[0]))
         if values[0, k] < self.minimum:
             self.minimum, self.sim_time = float(values[0, k]), msg.sim_time
-            self.pair = tuple(sorted((msg.drone_id, others[k - 1])))  # type: ignore[assignment]
+            first, second = sorted((msg.drone_id, others[k - 1]))
+            self.pair = (first, second)
