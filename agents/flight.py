@@ -18,7 +18,7 @@ import numpy as np
 from agents.navigator import Navigator, NavState
 from common.config import ControlConfig, FlightConfig, PlanningConfig
 from common.control import Setpoint, touched_down
-from common.messages import AgentMode, Task, Vec3
+from common.messages import AgentMode, Claim, Task, Traffic, Vec3
 from common.occupancy import BlockedGrid
 from common.trajectory import Leg
 
@@ -86,6 +86,13 @@ class Flight(Protocol):
     @property
     def replans(self) -> int:
         """Replans so far, over the whole flight."""
+
+    @property
+    def claim(self) -> Claim | None:
+        """The vertical column requested or flown in (``agents.airspace``), or None."""
+
+    def see_traffic(self, traffic: Traffic) -> None:
+        """The world's ``Traffic`` of this frame (validated), before ``update``."""
 
     def update(self, t: float, position: np.ndarray, velocity: np.ndarray,
                dt: float) -> Setpoint | None:
@@ -159,6 +166,13 @@ class GotoFlight:
     @property
     def replans(self) -> int:
         return self.navigator.replans if self.navigator is not None else 0
+
+    @property
+    def claim(self) -> Claim | None:
+        return None  # a goto flight flies alone (a single-drone check): it claims no column
+
+    def see_traffic(self, traffic: Traffic) -> None:
+        """Nothing to do: a goto flight claims no column and yields to none."""
 
     def assign(self, task: Task) -> TaskAnswer:
         """A goto flight flies its fixed target: it refuses every task."""

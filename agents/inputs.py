@@ -1,12 +1,13 @@
 """What a drone agent acts on at each control frame: the frame-stamping rule, on the agent's side.
 
 An agent answers frame ``k`` only once it holds every input that takes effect at ``k``: the
-drone's state of ``k``, the lidar scan and the person sighting of ``k`` when the state says the
-world published them, and, at a tick's frame while it follows the coordinator (``synced``), the
-coordinator's ``Tick`` of ``k`` with every task and map update it counts. Inputs stamped for a
-later frame wait for it: tasks until their ``frame``, map updates until a tick lets their
-``seq`` in. So what the agent does at ``k`` never depends on when a message arrived. Without
-the coordinator (gone, silent, or none in the mission) tasks and map updates apply as they come.
+drone's state of ``k``, the lidar scan, the person sighting and the traffic of ``k`` when the
+state says the world published them, and, at a tick's frame while it follows the coordinator
+(``synced``), the coordinator's ``Tick`` of ``k`` with every task and map update it counts.
+Inputs stamped for a later frame wait for it: tasks until their ``frame``, map updates until a
+tick lets their ``seq`` in. So what the agent does at ``k`` never depends on when a message
+arrived. Without the coordinator (gone, silent, or none in the mission) tasks and map updates
+apply as they come.
 Pure: the node feeds it validated messages and asks what is due (``README``, "Time and
 synchronisation").
 """
@@ -15,10 +16,18 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from common.messages import DroneState, LidarScan, MapUpdate, PersonSighting, Task, Tick
+from common.messages import (
+    DroneState,
+    LidarScan,
+    MapUpdate,
+    PersonSighting,
+    Task,
+    Tick,
+    Traffic,
+)
 from common.ticks import tick_of
 
-Message = DroneState | LidarScan | PersonSighting | Tick | Task | MapUpdate
+Message = DroneState | LidarScan | PersonSighting | Traffic | Tick | Task | MapUpdate
 
 
 @dataclass
@@ -28,6 +37,7 @@ class Due:
     state: DroneState
     scans: list[LidarScan]
     sightings: list[PersonSighting]
+    traffic: Traffic | None  # the newest of this frame or before, if any came since
     ticks: list[Tick]
     tasks: list[Task]
     updates: list[MapUpdate]
@@ -40,6 +50,7 @@ class Inputs:
     states: dict[int, DroneState] = field(default_factory=dict)
     scans: dict[int, LidarScan] = field(default_factory=dict)
     sightings: dict[int, PersonSighting] = field(default_factory=dict)
+    traffic: dict[int, Traffic] = field(default_factory=dict)
     ticks: dict[int, Tick] = field(default_factory=dict)
     tasks: list[Task] = field(default_factory=list)
     updates: dict[int, MapUpdate] = field(default_factory=dict)
@@ -54,6 +65,8 @@ class Inputs:
             self.scans[msg.frame] = msg
         elif isinstance(msg, PersonSighting):
             self.sightings[msg.frame] = msg
+        elif isinstance(msg, Traffic):
+            self.traffic[msg.frame] = msg
         elif isinstance(msg, Tick):
             self.ticks[msg.frame] = msg
         elif isinstance(msg, Task):
@@ -69,6 +82,8 @@ class Inputs:
             return f"the lidar scan of frame {frame}"
         if state.sensors & DroneState.SIGHTING and frame not in self.sightings:
             return f"the person sighting of frame {frame}"
+        if state.sensors & DroneState.TRAFFIC and frame not in self.traffic:
+            return f"the traffic of frame {frame}"
         if not synced or tick_of(frame) is None:
             return None
         tick = self.ticks.get(frame)
@@ -94,6 +109,7 @@ class Inputs:
             del self.states[old]
         scans = [self.scans.pop(f) for f in sorted(self.scans) if f <= frame]
         sightings = [self.sightings.pop(f) for f in sorted(self.sightings) if f <= frame]
+        traffic = [self.traffic.pop(f) for f in sorted(self.traffic) if f <= frame]
         ticks = [self.ticks.pop(f) for f in sorted(self.ticks) if f <= frame]
         if ticks:
             self.map_seq = max(self.map_seq, *(t.map_seq for t in ticks))
@@ -103,4 +119,5 @@ class Inputs:
         limit = self.map_seq if synced else max(self.updates, default=0)
         updates = [self.updates.pop(s) for s in sorted(self.updates) if s <= limit]
         self.map_taken = max(self.map_taken, *(u.seq for u in updates), 0)
-        return Due(state, scans, sightings, ticks, due_tasks, updates)
+        return Due(state, scans, sightings, traffic[-1] if traffic else None, ticks, due_tasks,
+                   updates)

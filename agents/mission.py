@@ -1,5 +1,8 @@
 """A task-driven flight: wait on the ground for the coordinator's task, take off to its altitude,
 fly through its waypoints (``agents.navigator``), then hold (scan) or land at the end (return).
+Every change of altitude (take-off, a climb to the task's altitude, the delivery descent,
+landing) is vertical and waits, holding, until the airspace rule lets it start; a cruise stops
+short of another drone's column (``agents.airspace``; without a ``rule``, neither waits).
 
 ``TaskFlight`` is an ``agents.flight.Flight``: ``update`` is driven by sim time [s] and the
 measured position [m] and velocity [m/s] (world frame); it returns the controller setpoint, or
@@ -14,16 +17,25 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from agents.airspace import (
+    REACH_MARGIN_M,
+    AirspaceRule,
+    activated,
+    brake_reason,
+    column,
+    hold_reason,
+)
 from agents.flight import FlightEnd, PlanningRecord, TaskAnswer
 from agents.navigator import Navigator, NavState
 from common.config import ControlConfig, FlightConfig, PlanningConfig, RescueConfig
 from common.control import Setpoint, touched_down
-from common.messages import AgentMode, Task, TaskKind, Vec3
+from common.messages import AgentMode, Claim, Task, TaskKind, Traffic, Vec3
 from common.occupancy import BlockedGrid
 from common.trajectory import Leg
 
 log = logging.getLogger(__name__)
 AIRBORNE_M = 0.1  # above its resting height a drone counts as flying when a task comes
+LEVEL_M = 0.15  # an airborne drone further than this from a task's altitude climbs to it first
 
 
 def _vec3(position: np.ndarray) -> Vec3:
@@ -54,6 +66,14 @@ class TaskFlight:
     totals: dict[str, int] = field(default_factory=lambda: {"legs": 0, "replans": 0,
                                                             "skipped": 0, "overruns": 0})
     coordinator_gone: bool = False  # paused: scans hold after the cell ahead
+    drone_id: str = ""
+    rule: AirspaceRule | None = None  # None: changes of altitude start at once
+    claim: Claim | None = None  # the column requested or flown in (sent with the commands)
+    _traffic: Traffic | None = None  # the world's newest
+    _traffic_new: bool = False  # not yet acted on
+    _climb_to: AgentMode | None = None  # waiting for its column, then this mode
+    _wait: str = ""  # why it waits or stopped
+    _yield: str | None = None  # the drone whose column a cruise stopped short of
     _pending: Task | None = None
     _grid: BlockedGrid | None = None
     _plan_grid: BlockedGrid | None = None
@@ -77,6 +97,8 @@ class TaskFlight:
 
     @property
     def detail(self) -> str:
+        if self._wait:
+            return self._wait
         return self.navigator.reason if self.navigator is not None else ""
 
     @property
@@ -84,7 +106,8 @@ class TaskFlight:
         """The current task is done (a scan flown, relief dropped, a return landed)."""
         nav = self.navigator
         if self.task is None or self.task.kind in (TaskKind.HOLD, TaskKind.LAND):
-            return self.task is not None and self.mode in (AgentMode.HOLDING, AgentMode.LANDED)
+            return self.task is not None and self._climb_to is None \
+                and self.mode in (AgentMode.HOLDING, AgentMode.LANDED)
         if self.task.kind == TaskKind.RESCUE:
             return bool(self.rescues) and self.rescues[-1]["assignment"] == self.assignment \
                 and self.rescues[-1]["delivered_at_s"] is not None
@@ -160,12 +183,16 @@ class TaskFlight:
                 nav.resume()
             return
         nav.resume()
-        if self.mode is AgentMode.HOLDING:
+        if self.mode is AgentMode.HOLDING and self._climb_to is None:
             self.mode = AgentMode.FLYING
 
     @property
     def paused(self) -> bool:
         return self.navigator is not None and self.navigator.pausing
+
+    def see_traffic(self, traffic: Traffic) -> None:
+        """The world's traffic of this frame: what the next ``update`` decides by."""
+        self._traffic, self._traffic_new = traffic, True
 
     def update(self, t: float, position: np.ndarray, velocity: np.ndarray,
                dt: float) -> Setpoint | None:
@@ -173,22 +200,28 @@ class TaskFlight:
         if self._pending is not None:
             self._start(self._pending, t, position)
             self._pending = None
+        if self._climb_to is not None:
+            self._try_column(t, position)
+        self._traffic_new = False
         if self.mode in (AgentMode.IDLE, AgentMode.LANDED):
             return None
+        if self._climb_to is not None:  # holding until the column is clear
+            return None if self._hold is None else Setpoint(self._hold.copy())
         if self.mode is AgentMode.TAKEOFF:
             assert self._leg is not None and self.task is not None
             if t - self._leg_t0 < self._leg.duration:
                 return self._leg.at(t - self._leg_t0)
+            self.claim = None
             self._fly(self.task)
         if self.mode is AgentMode.FLYING:
-            return self._navigate(t, position, dt)
+            return self._navigate(t, position, velocity, dt)
         if self.mode is AgentMode.DELIVERING:
             return self._deliver(t, position)
         if self.mode is AgentMode.LANDING:
             assert self._leg is not None
             if touched_down(float(position[2]), math.hypot(*velocity), self.rest_height,
                             self.flight.landed_height_m):
-                self.mode = AgentMode.LANDED
+                self.mode, self.claim = AgentMode.LANDED, None
                 return None
             return self._leg.at(t - self._leg_t0)
         assert self._hold is not None  # HOLDING
@@ -206,6 +239,7 @@ class TaskFlight:
     def _start(self, task: Task, t: float, position: np.ndarray) -> None:
         self._retire_navigator()
         self.task = task
+        self.claim, self._climb_to, self._wait, self._yield = None, None, "", None
         here = _vec3(position)
         airborne = here[2] > self.rest_height + AIRBORNE_M and self.mode is not AgentMode.LANDED
         log.info("task %d: %s of %d waypoints at %.1f m", task.assignment, task.kind,
@@ -217,13 +251,51 @@ class TaskFlight:
         elif task.kind == TaskKind.LAND:
             if airborne:
                 self._land(t, here)
-        elif airborne:
+        elif airborne and abs(here[2] - task.altitude) <= LEVEL_M:
             self._fly(task)
         else:
             top = (here[0], here[1], task.altitude)
-            climb = min(self.speed, self.limits.max_climb_mps)
-            self._leg, self._leg_t0 = Leg(here, top, climb, self.accel), t
-            self.mode = AgentMode.TAKEOFF
+            rate = self.limits.max_climb_mps if top[2] > here[2] else self.limits.max_descent_mps
+            self._vertical(AgentMode.TAKEOFF, t, here, top, min(self.speed, rate),
+                           grounded=not airborne)
+
+    def _vertical(self, mode: AgentMode, t: float, here: Vec3, end: Vec3, rate: float,
+                  grounded: bool = False) -> None:
+        """Fly from ``here`` straight up or down to ``end`` at ``rate`` [m/s] in ``mode``, once
+        the airspace rule lets it: until then hold ``here`` (``grounded``: motors off)."""
+        self._leg, self._leg_t0 = Leg(here, end, rate, self.accel), t
+        if self.rule is None:
+            self.mode = mode
+            return
+        since = self._traffic.frame if self._traffic is not None else 0
+        self.claim = column(here[0], here[1], here[2], end[2], since)
+        self._climb_to, self.mode = mode, AgentMode.HOLDING
+        self._hold = None if grounded else np.asarray(here, float)
+        self._wait = "waiting for a clear column: its request is not heard yet"
+
+    def _traffic_heard(self) -> bool:
+        """The newest traffic shows this drone's request (else it is not heard yet)."""
+        traffic, claim = self._traffic, self.claim
+        k = traffic.index(self.drone_id) if traffic is not None else None
+        return traffic is not None and claim is not None and k is not None \
+            and traffic.claims[k] is not None and traffic.claims[k][:6] == claim[:6]
+
+    def _try_column(self, t: float, position: np.ndarray) -> None:
+        """At a traffic frame, start the vertical move waited for if the column is clear."""
+        if not self._traffic_new or self._traffic is None or self.claim is None:
+            return
+        assert self.rule is not None and self._leg is not None and self._climb_to is not None
+        why = hold_reason(self.drone_id, self.claim, self._traffic, self.rule)
+        if why is not None:
+            if f"waiting for a clear column: {why}" != self._wait and self._traffic_heard():
+                log.info("%s: holding for a clear column: %s", self.drone_id, why)
+            self._wait = f"waiting for a clear column: {why}"
+            return
+        here = _vec3(position) if self._hold is not None else self._leg.start
+        end = (self.claim[0], self.claim[1], float(self._leg.end[2]))
+        self._leg = Leg(here, end, self._leg.speed, self.accel)
+        self._leg_t0, self.mode, self._climb_to = t, self._climb_to, None
+        self.claim, self._wait = activated(self.claim), ""
 
     def _fly(self, task: Task) -> None:
         goals = [(float(x), float(y)) for x, y in task.waypoint_array]
@@ -242,9 +314,27 @@ class TaskFlight:
             self.navigator.pause()
         self.mode = AgentMode.FLYING
 
-    def _navigate(self, t: float, position: np.ndarray, dt: float) -> Setpoint:
+    def _give_way(self, nav: Navigator, position: np.ndarray, velocity: np.ndarray) -> None:
+        """Stop short of another drone's column in use on the path ahead (``agents.airspace``)."""
+        if self.rule is None or self._traffic is None:
+            return
+        reach = self.rule.reach(float(np.hypot(velocity[0], velocity[1]))) + REACH_MARGIN_M
+        why = brake_reason(self.drone_id, nav.altitude, nav.ahead(position[:2], reach),
+                           self._traffic, self._yield)
+        if why is None:
+            if self._yield is not None:
+                log.info("%s: %s's column is clear: going on", self.drone_id, self._yield)
+            self._yield, self._wait, nav.braking = None, "", False
+            return
+        if self._yield != why[0]:
+            log.info("%s: %s", self.drone_id, why[1])
+        self._yield, self._wait, nav.braking = why[0], why[1], True
+
+    def _navigate(self, t: float, position: np.ndarray, velocity: np.ndarray,
+                  dt: float) -> Setpoint:
         nav = self.navigator
         assert nav is not None and self.task is not None
+        self._give_way(nav, position, velocity)
         sp = nav.step(position[:2], dt, lambda: t)
         if nav.at_rest:
             self._hover_at(sp.position)  # paused: at rest on the path until ``resume``
@@ -258,12 +348,13 @@ class TaskFlight:
                 here = _vec3(position)
                 low = (here[0], here[1], self._rescue.delivery_height_m)
                 descent = min(self.speed, self.limits.max_descent_mps)
-                self._leg, self._leg_t0 = Leg(here, low, descent, self.accel), t
-                self.mode = AgentMode.DELIVERING
+                self._yield, self._wait, nav.braking = None, "", False
+                self._vertical(AgentMode.DELIVERING, t, here, low, descent)
             elif self.task.kind == TaskKind.RESCUE:
                 self.rescues[-1]["reason"] = nav.reason
                 self._hover_at(sp.position)
             elif self.task.kind == TaskKind.RETURN:
+                self._yield, self._wait, nav.braking = None, "", False
                 self._land(t, _vec3(position))
             else:
                 self._hover_at(sp.position)
@@ -282,6 +373,7 @@ class TaskFlight:
             self.rescues[-1]["delivered_at_s"] = round(t, 3)
             log.info("task %d: relief released at %s", self.assignment, np.round(position, 2))
             self._hover_at(np.asarray(self._leg.end, float))
+            self.claim = None
         return self._leg.at(elapsed)
 
     def _hover_at(self, where: np.ndarray) -> None:
@@ -291,5 +383,4 @@ class TaskFlight:
     def _land(self, t: float, here: tuple[float, float, float]) -> None:
         below = (here[0], here[1], self.rest_height - 0.05)
         descent = min(self.speed, self.limits.max_descent_mps)
-        self._leg, self._leg_t0 = Leg(here, below, descent, self.accel), t
-        self.mode = AgentMode.LANDING
+        self._vertical(AgentMode.LANDING, t, here, below, descent)

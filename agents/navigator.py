@@ -78,6 +78,7 @@ class Navigator:
     plans: list[Plan] = field(default_factory=list)
     planning_ms: list[float] = field(default_factory=list)  # thread CPU time of each planned leg
     first_path_m: float | None = None  # length of the first path accepted
+    braking: bool = False  # stop on the path and wait there (``agents.airspace``), until unset
     _grid: BlockedGrid | None = None  # what paths are checked against
     _plan_grid: BlockedGrid | None = None  # what paths are planned on: a little more inflated
     _job: Generator[None, None, Legs] | None = None
@@ -93,6 +94,7 @@ class Navigator:
     _stop_after: int | None = None  # paused: come to rest once this many goals are behind
     _cut: bool = False  # the path was cut short to come to rest on it
     _clock: Callable[[], float] = time.monotonic  # replaced by every ``step``'s clock
+    _braked: np.ndarray | None = None  # where the drone came to rest braking
 
     @property
     def goal(self) -> Point:
@@ -182,6 +184,19 @@ class Navigator:
             self._planned = removed[0].goal
         self._job, self._replan, self._cut = None, False, True
 
+    def ahead(self, xy: np.ndarray, distance: float) -> np.ndarray:
+        """The drone's position and the vertices of its path up to ``distance`` [m] along it
+        ahead of the drone (rows x, y [m; world])."""
+        here = np.asarray(xy, float).reshape(1, 2)
+        f = self._follower
+        if f is None or self.state is not NavState.FOLLOWING:
+            return here
+        along = f.along
+        assert along is not None
+        start = along[f.near] - float(np.linalg.norm(f.path[f.near] - here[0]))
+        stop = int(np.searchsorted(along, start + distance, side="right"))
+        return np.vstack([here, f.path[f.near:max(stop, f.near + 1)]])
+
     def _now(self) -> float:
         """The clock of the newest ``step`` (a planning job lives over many frames)."""
         return self._clock()
@@ -200,13 +215,20 @@ class Navigator:
         if self.state is NavState.FOLLOWING and self._follower is not None:
             budget = Budget(self.cpu)
             budget.begin()
+            speed = 0.0 if self.braking else self.speed
             try:
-                sp, self._follower = follow_step(self._follower, xy, self.altitude, self.speed,
+                sp, self._follower = follow_step(self._follower, xy, self.altitude, speed,
                                                  self.accel, self.params.lookahead_m, dt, budget)
             except Overrun as why:
                 self._overrun(str(why))
                 return Setpoint(self._hold.copy())
             self._pass_goals(xy)
+            if self.braking and not any(self._follower.velocity):
+                if self._braked is None:  # at rest: hold the spot, not wherever it drifts
+                    self._braked = np.array([xy[0], xy[1], self.altitude])
+                sp = Setpoint(self._braked.copy())
+            elif not self.braking:
+                self._braked = None
             self._hold = sp.position.copy()
             return sp
         return Setpoint(self._hold.copy())

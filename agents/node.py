@@ -34,6 +34,7 @@ from agents.validation import (
     state_problem,
     status_problem,
     task_problem,
+    traffic_problem,
 )
 from common.bus import Bus
 from common.clock import MAX_RTF, WALL_CLOCK, Clock
@@ -58,6 +59,7 @@ from common.messages import (
     RotorCommand,
     Task,
     Tick,
+    Traffic,
     Vec3,
 )
 from common.replica import MapReplica
@@ -115,6 +117,7 @@ class AgentNode:
         self.outbox = Outbox(cfg, bus, drone_id)
         topics: list[tuple[str, type]] = [(keys.drone_state(drone_id), DroneState),
                                           (keys.drone_scan(drone_id), LidarScan),
+                                          (keys.traffic, Traffic),
                                           (keys.map_update, MapUpdate),
                                           (keys.mission_tick, Tick),
                                           (keys.beat(WORLD), Beat),
@@ -181,7 +184,8 @@ class AgentNode:
             out, self.pid = control_step(self.cfg.drone, self.cfg.control, kin, sp, self.pid,
                                          self.dt)
             rpm = (float(out[0]), float(out[1]), float(out[2]), float(out[3]))
-        self._cmd.put(RotorCommand(self.drone_id, state.frame, rpm, self.flight.take_drop()))
+        self._cmd.put(RotorCommand(self.drone_id, state.frame, rpm, self.flight.take_drop(),
+                                   self.flight.claim))
         self.outbox.status_if_due(state, self.flight)
 
     def take_task(self, task: Task) -> None:
@@ -269,12 +273,14 @@ class AgentNode:
         return False
 
     def _act_on(self, due: Due) -> None:
-        """Act on what is due at a frame, in a fixed order: sensor reports, the coordinator's
-        ticks (the phase), its tasks, its map updates."""
+        """Act on what is due at a frame, in a fixed order: sensor reports, the world's traffic,
+        the coordinator's ticks (the phase), its tasks, its map updates."""
         for scan in due.scans:
             self.report_scan(scan)
         for sighting in due.sightings:
             self.report_person(sighting)
+        if due.traffic is not None:
+            self.flight.see_traffic(due.traffic)
         for tick in due.ticks:
             self.phase = MissionPhase(tick.phase)
         for task in due.tasks:
@@ -314,6 +320,14 @@ class AgentNode:
                 key = (self.bus.keys.drone_scan if kind == "scan"
                        else self.bus.keys.drone_sighting)(self.drone_id)
                 self.bus.reject(kind, key, f"frame {msg.frame} is far ahead of the states")
+            else:
+                self.inputs.add(msg)
+        elif isinstance(msg, Traffic):
+            if msg.frame <= self.last_frame:
+                return  # late: its frame is answered without it (``INPUT_WAIT_S``)
+            problem = traffic_problem(msg, self.cfg, self.drone_id, self._reach())
+            if problem is not None:
+                self.bus.reject("traffic", self.bus.keys.traffic, problem)
             else:
                 self.inputs.add(msg)
         elif isinstance(msg, Task):

@@ -9,10 +9,12 @@ from enum import StrEnum
 
 import numpy as np
 
+from agents.airspace import AirspaceRule
 from agents.flight import Flight, FlightEnd, GotoFlight
 from agents.mission import TaskFlight
 from common.config import MissionConfig
 from common.messages import Vec3
+from common.ticks import TICK_FRAMES
 
 
 class Outcome(StrEnum):
@@ -36,10 +38,12 @@ def build_flight(cfg: MissionConfig, drone_id: str, target: Vec3 | None,
         return GotoFlight(target, cfg.flight, cfg.control, rest, cfg.planning, rng)
     altitude = cfg.altitude(cfg.all_drone_ids.index(drone_id))
     rescuer = drone_id in cfg.rescuer_ids
+    lag = 2 * TICK_FRAMES / cfg.sim.frame_hz  # two traffic periods
     return TaskFlight(cfg.flight, cfg.control, cfg.planning,
                       cfg.rescue.speed_mps if rescuer else cfg.coverage.speed_mps,
                       cfg.rescue.accel_mps2 if rescuer else cfg.coverage.accel_mps2, rest, rng,
-                      0.4 * cfg.pass_radius(altitude), cfg.rescue)
+                      0.4 * cfg.pass_radius(altitude), cfg.rescue, drone_id=drone_id,
+                      rule=AirspaceRule(lag))
 
 
 @dataclass(frozen=True)

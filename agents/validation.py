@@ -15,7 +15,15 @@ from common.clock import MAX_RTF
 from common.config import MissionConfig, SensorConfig
 from common.geometry import inside_area
 from common.grid import GridGeometry
-from common.messages import DroneState, LidarScan, MissionStatus, PersonSighting, Task
+from common.messages import (
+    DroneState,
+    LidarScan,
+    MissionStatus,
+    PersonSighting,
+    Task,
+    Traffic,
+)
+from common.ticks import TICK_FRAMES
 
 FRAME_SLACK = 48  # frames a state may lie ahead of the newest, plus MAX_RTF sim s per wall s
 TASK_MARGIN_M = 1.0  # a task's waypoints may lie this far outside the area
@@ -111,4 +119,24 @@ def status_problem(status: MissionStatus, sim_time: float) -> str | None:
     state's, or None."""
     if status.sim_time > sim_time + CLOCK_SLACK_S:
         return f"sim time {status.sim_time} is ahead of ours ({sim_time})"
+    return None
+
+
+def traffic_problem(traffic: Traffic, cfg: MissionConfig, drone_id: str,
+                    reach: int) -> str | None:
+    """Why ``traffic`` cannot be the world's, or None: it comes at a tick's frame, not beyond
+    ``reach`` (the furthest frame the world can be at), its sim time that frame's, and it
+    lists ``drone_id`` among drones of this mission's."""
+    if traffic.frame % TICK_FRAMES:
+        return f"frame {traffic.frame} is not a traffic frame (every {TICK_FRAMES})"
+    if traffic.frame > reach:
+        return f"frame {traffic.frame} is far ahead of the states"
+    dt = cfg.sim.steps_per_frame / cfg.sim.physics_hz
+    if abs(traffic.sim_time - traffic.frame * dt) > dt / 2:
+        return f"sim time {traffic.sim_time} does not match frame {traffic.frame}"
+    if drone_id not in traffic.drone_ids:
+        return f"{drone_id} is not listed"
+    strangers = set(traffic.drone_ids) - set(cfg.all_drone_ids)
+    if strangers:
+        return f"drones not of this mission: {sorted(strangers)}"
     return None

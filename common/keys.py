@@ -97,6 +97,11 @@ class Keys:
     def world_event(self) -> str:
         return f"{self.prefix}/world/event"
 
+    @property
+    def traffic(self) -> str:
+        """Every drone's position, velocity and claimed column (world -> agents)."""
+        return f"{self.prefix}/world/traffic"
+
     def alive(self, role: str, node_id: str) -> str:
         """Liveliness token of one process."""
         return f"{self.prefix}/alive/{role}/{node_id}"

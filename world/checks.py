@@ -1,7 +1,8 @@
-"""What the world takes from the bus: pure checks of rotor commands, package releases and
-mission statuses against the world's own frame. Each returns why the message is refused (the
-reason the node logs as it drops it), or None when it is taken. The codec has already validated each
-message on its own; these judge it against the world's state.
+"""What the world takes from the bus: pure checks of rotor commands (and the columns they
+claim), package releases and mission statuses against the world's own frame. Each returns why
+the message is refused (the reason the node logs as it drops it), or None when it is taken.
+The codec has already validated each message on its own; these judge it against the world's
+state.
 
 ``frame`` is the world's current control frame and ``frame_dt`` [sim s] the length of one, so
 the world's sim time is ``frame * frame_dt``.
@@ -9,9 +10,13 @@ the world's sim time is ``frame * frame_dt``.
 
 from __future__ import annotations
 
-from common.messages import MissionStatus, RotorCommand
+import math
+from collections.abc import Sequence
+
+from common.messages import Claim, MissionStatus, RotorCommand
 
 DROP_EVERY_S = 2.0  # at most one package per drone this often
+CLAIM_REACH_M = 2.0  # a claimed column's axis lies at most this far from its drone
 
 
 def command_fault(cmd: RotorCommand, answered: int | None, frame: int) -> str | None:
@@ -23,6 +28,16 @@ def command_fault(cmd: RotorCommand, answered: int | None, frame: int) -> str | 
         return f"frame {cmd.frame} is in the future (now {frame})"
     if cmd.frame <= answered:
         return f"frame {cmd.frame} already answered"
+    return None
+
+
+def claim_fault(claim: Claim | None, position: Sequence[float]) -> str | None:
+    """Why a command's column claim is refused: its axis lies more than ``CLAIM_REACH_M`` from
+    its drone at ``position`` [m; world] (a drone claims the column it stands or hovers in)."""
+    if claim is not None and math.hypot(claim[0] - position[0],
+                                        claim[1] - position[1]) > CLAIM_REACH_M:
+        return (f"claim: column at ({claim[0]:.2f}, {claim[1]:.2f}) is more than "
+                f"{CLAIM_REACH_M:g} m from the drone")
     return None
 
 

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from common.messages import Tick
+from common.messages import Claim, Tick
 from world.failsafe import Failsafe
 
 
@@ -23,6 +23,8 @@ class Link:
     failsafe: Failsafe | None = None
     heard: float = -float("inf")  # wall time of its newest command or beat
     release: bool = False  # its command for this frame releases the package
+    claim: Claim | None = None  # the column its newest command claims
+    failsafe_frame: int = 0  # the frame the world's failsafe engaged at
 
 
 @dataclass

@@ -46,12 +46,19 @@ from common.messages import (
     WorldEvent,
 )
 from common.ticks import tick_fault, tick_of
-from world.checks import command_fault, command_late, release_fault, status_fault
+from world.checks import (
+    claim_fault,
+    command_fault,
+    command_late,
+    release_fault,
+    status_fault,
+)
 from world.failsafe import Failsafe, failsafe_step, on_ground
 from world.links import CoordinatorLink, Link
 from world.packages import Package, release, watch_packages
 from world.perception import Perception
 from world.physics import BodyState, Physics
+from world.traffic import traffic_due, traffic_of
 
 log = logging.getLogger(__name__)
 
@@ -86,6 +93,7 @@ class WorldNode:
         self._sensor_pubs.update({(PersonSighting, d): bus.publisher(keys.drone_sighting(d))
                                   for d in self.ids})
         self._events = bus.publisher(keys.world_event)
+        self._traffic = bus.publisher(keys.traffic)
         bus.subscribe(keys.all_drones("cmd"), RotorCommand,
                       lambda _key, msg: self._inbox.put(("cmd", msg)))
         bus.watch_presence(AGENT_ROLE, self.ids,
@@ -158,8 +166,13 @@ class WorldNode:
         if late is not None:
             self.bus.reject("cmd", self.bus.keys.drone_cmd(cmd.sender), late)
             return None
+        claim = claim_fault(cmd.claim, self.physics.state(self.index[cmd.sender]).position)
+        if claim is not None:
+            self.bus.reject("cmd", self.bus.keys.drone_cmd(cmd.sender), claim)
+            return None
         link.rpm = np.asarray(cmd.rpm, float)
         link.cmd_frame, link.fresh, link.release = cmd.frame, True, cmd.release
+        link.claim = cmd.claim
         link.heard = self.clock()
         return cmd.sender
 
@@ -215,10 +228,17 @@ class WorldNode:
         return True
 
     def _publish_states(self) -> list[BodyState]:
-        """Each drone's sensor readings of this frame, then its state saying which it has."""
+        """Each drone's sensor readings of this frame (and at a tick's frame the traffic), then
+        its state saying which it has."""
         t = self.sim_time
         states = [self.physics.state(i) for i in range(len(self.ids))]
         sensors = dict.fromkeys(self.ids, 0)
+        if traffic_due(self.frame):
+            links = [self.links[d] for d in self.ids]
+            self._traffic.put(traffic_of(
+                self.frame, t, self.ids, states, [k.claim for k in links],
+                [None if k.failsafe is None else (k.failsafe, k.failsafe_frame) for k in links]))
+            sensors = dict.fromkeys(self.ids, DroneState.TRAFFIC)
         if self.perception is not None:
             for msg in self.perception.observe(self.frame, t, states):
                 self._sensor_pubs[type(msg), msg.drone_id].put(msg)
@@ -325,6 +345,7 @@ class WorldNode:
             kin = Kinematics.from_state(s.position, s.orientation, s.velocity, s.angular_velocity)
             if link.failsafe is None:
                 link.failsafe = Failsafe(kin.position.copy(), self.sim_time)
+                link.failsafe_frame = self.frame
                 grounded = on_ground(cfg.drone, cfg.flight, kin)
                 where = "on the ground" if grounded else "holding, then landing"
                 self.event(EventKind.FAILSAFE, d, f"no command for {link.missed} frames; {where}")

@@ -53,6 +53,7 @@ from common.messages.mission import (
     WorldEvent,
 )
 from common.messages.sync import Beat, Tick
+from common.messages.traffic import Claim, Traffic
 
 __all__ = [
     "COORDINATOR",
@@ -64,6 +65,7 @@ __all__ = [
     "AgentMode",
     "AgentStatus",
     "Beat",
+    "Claim",
     "DroneState",
     "EventKind",
     "LidarScan",
@@ -82,6 +84,7 @@ __all__ = [
     "Task",
     "TaskKind",
     "Tick",
+    "Traffic",
     "Vec3",
     "WorldEvent",
 ]

@@ -22,6 +22,7 @@ from common.messages.fields import (
     check_sender,
     check_time,
 )
+from common.messages.traffic import Claim, check_claim
 
 
 @dataclass(frozen=True, slots=True)
@@ -31,8 +32,8 @@ class DroneState:
     position [m], orientation quaternion (x, y, z, w) body -> world, velocity [m/s],
     angular_velocity [rad/s], sim_time [s] since the world started. ``failsafe`` is True while
     the world, not the agent, flies the drone. ``sensors`` says which readings of the same
-    frame the world publishes too (``SCAN``, ``SIGHTING`` bits): the agent acts on the frame
-    once it holds them.
+    frame the world publishes too (``SCAN``, ``SIGHTING``, ``TRAFFIC`` bits): the agent acts
+    on the frame once it holds them.
     """
 
     SCHEMA: ClassVar[int] = 2
@@ -51,14 +52,15 @@ class DroneState:
 
     SCAN: ClassVar[int] = 1  # a ``LidarScan`` of this frame is published
     SIGHTING: ClassVar[int] = 2  # a ``PersonSighting`` of this frame is published
+    TRAFFIC: ClassVar[int] = 4  # the world's ``Traffic`` of this frame is published
 
     def check(self) -> None:
         check_sender(self.sender, WORLD)
         check_name(self.drone_id, "drone_id")
         check_frame(self.frame)
         check_time(self.sim_time)
-        if not 0 <= self.sensors <= self.SCAN | self.SIGHTING:
-            raise ValueError(f"sensors {self.sensors} outside [0, 3]")
+        if not 0 <= self.sensors <= self.SCAN | self.SIGHTING | self.TRAFFIC:
+            raise ValueError(f"sensors {self.sensors} outside [0, 7]")
         norm = math.sqrt(sum(q * q for q in self.orientation))
         if abs(norm - 1.0) > 1e-3:
             raise ValueError(f"orientation is not a unit quaternion (norm {norm:.4f})")
@@ -67,20 +69,26 @@ class DroneState:
 @dataclass(frozen=True, slots=True)
 class RotorCommand:
     """Rotor speeds [RPM] for rotors 0..3 that answer the state of control frame ``frame``;
-    ``release`` drops the drone's relief package at that frame."""
+    ``release`` drops the drone's relief package at that frame; ``claim`` is the vertical
+    column the drone requests or flies in (``common.messages.traffic``; None: none)."""
 
-    SCHEMA: ClassVar[int] = 2
+    SCHEMA: ClassVar[int] = 3
     KEY_ID_FIELD: ClassVar[str] = "sender"
 
     sender: str
     frame: int
     rpm: Rpm4
     release: bool = False
+    claim: Claim | None = None
 
     def check(self) -> None:
         check_frame(self.frame)
         if any(not 0.0 <= w <= MAX_RPM for w in self.rpm):
             raise ValueError(f"rpm {self.rpm} outside [0, {MAX_RPM:g}]")
+        if self.claim is not None:
+            check_claim(self.claim, "claim")
+            if self.claim[5] > self.frame:
+                raise ValueError(f"claim requested at frame {self.claim[5]}, after {self.frame}")
 
 
 @dataclass(frozen=True, slots=True)

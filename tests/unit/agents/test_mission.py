@@ -149,7 +149,11 @@ def test_a_newer_task_replaces_the_current_one_at_once_and_an_older_one_is_ignor
     assert fl.assign(make_task(TaskKind.SCAN, 2, TOUR)) is TaskAnswer.STALE  # behind the pending
     assert fl.assignment == 1  # taken on at the next update
     drone.frame()
-    assert fl.assignment == 3 and fl.progress == 0 and fl.mode is AgentMode.FLYING  # no take-off
+    assert fl.assignment == 3 and fl.progress == 0 and fl.mode is AgentMode.TAKEOFF
+    climb_from = drone.position.copy()  # a new altitude: straight up to it first, where it is
+    drone.fly(48 * 5, until=lambda f: f.mode is not AgentMode.TAKEOFF)
+    assert fl.mode is AgentMode.FLYING
+    assert np.allclose(drone.position, (*climb_from[:2], 3.5), atol=0.01)
     assert fl.assign(make_task(TaskKind.SCAN, 3, TOUR)) is TaskAnswer.STALE
     assert fl.assign(make_task(TaskKind.SCAN, 1, TOUR)) is TaskAnswer.STALE
     start = len(drone.track)
