@@ -24,6 +24,7 @@ from agents.airspace import (
     brake_reason,
     column,
     hold_reason,
+    same_column,
 )
 from agents.flight import FlightEnd, PlanningRecord, TaskAnswer
 from agents.navigator import Navigator, NavState
@@ -277,8 +278,8 @@ class TaskFlight:
         """The newest traffic shows this drone's request (else it is not heard yet)."""
         traffic, claim = self._traffic, self.claim
         k = traffic.index(self.drone_id) if traffic is not None else None
-        return traffic is not None and claim is not None and k is not None \
-            and traffic.claims[k] is not None and traffic.claims[k][:6] == claim[:6]
+        heard = traffic.claims[k] if traffic is not None and k is not None else None
+        return heard is not None and claim is not None and same_column(heard, claim)
 
     def _try_column(self, t: float, position: np.ndarray) -> None:
         """At a traffic frame, start the vertical move waited for if the column is clear."""
