@@ -101,12 +101,14 @@ def _plan_leg(grid: BlockedGrid, check: BlockedGrid | None, cur: Point, target: 
               params: PlanningConfig, rng: np.random.Generator, clock: Callable[[], float],
               pass_radius: float, any_angle: bool, book: LegBook, budget: Budget
               ) -> Generator[None, None, tuple[list[Point] | None, str]]:
-    """One leg from ``cur`` to goal ``k`` at ``target`` (moved to free ground, or to a point
-    within ``pass_radius`` that ``cur`` sees): the path, or None and why."""
+    """One leg from ``cur`` to goal ``k`` at ``target`` (moved to free ground, ``hidden_m``
+    clear of what is mapped where there is such ground near, or to a point within
+    ``pass_radius`` that ``cur`` sees): the path, or None and why."""
     p = params
-    goal = nearest_free(grid, *target, p.goal_shift_m)
+    goal = nearest_free(grid, *target, p.goal_shift_m, p.hidden_m) \
+        or nearest_free(grid, *target, p.goal_shift_m)
     if goal is not None and not grid.segment_free(*cur, *goal):
-        goal = straight_goal(grid, cur, target, pass_radius, budget) or goal
+        goal = straight_goal(grid, cur, target, pass_radius, budget, p.hidden_m) or goal
     if goal is None:
         return None, f"the goal is inside obstacles with no free ground within {p.goal_shift_m} m"
     if grid.segment_free(*cur, *goal):
@@ -158,10 +160,10 @@ def straighten(grid: BlockedGrid, path: list[Point], marks: list[Mark], goals: S
 
 
 def straight_goal(grid: BlockedGrid, cur: Point, goal: Point, pass_radius: float,
-                  budget: Budget | None = None) -> Point | None:
-    """A free point within ``pass_radius`` [m] of ``goal`` that ``cur`` sees in a straight line
-    (the first such of ``STRAIGHT_TRIES`` on each of two rings around it), or None. Each point
-    tried counts on ``budget``."""
+                  budget: Budget | None = None, beyond_m: float = 0.0) -> Point | None:
+    """A free point within ``pass_radius`` [m] of ``goal``, at least ``beyond_m`` [m] from
+    blocked cells, that ``cur`` sees in a straight line (the first such of ``STRAIGHT_TRIES``
+    on each of two rings around it), or None. Each point tried counts on ``budget``."""
     budget = budget or unbounded()
     for r in (0.5 * pass_radius, pass_radius):
         if r <= 0:
@@ -170,7 +172,8 @@ def straight_goal(grid: BlockedGrid, cur: Point, goal: Point, pass_radius: float
         for a in angles:
             budget.tick("straight goal")
             x, y = goal[0] + r * math.cos(a), goal[1] + r * math.sin(a)
-            if not grid.blocked(x, y) and grid.segment_free(*cur, x, y):
+            if not grid.blocked(x, y) and grid.room(x, y) >= beyond_m - 1e-9 \
+                    and grid.segment_free(*cur, x, y):
                 return x, y
     return None
 

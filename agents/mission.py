@@ -288,7 +288,8 @@ class TaskFlight:
         assert self.rule is not None and self._leg is not None and self._climb_to is not None
         why = hold_reason(self.drone_id, self.claim, self._traffic, self.rule)
         if why is not None:
-            if f"waiting for a clear column: {why}" != self._wait and self._traffic_heard():
+            said = self._wait.removeprefix("waiting for a clear column: ").split(" ")[0]
+            if why.split(" ")[0] != said and self._traffic_heard():  # a new drone in the way
                 log.info("%s: holding for a clear column: %s", self.drone_id, why)
             self._wait = f"waiting for a clear column: {why}"
             return

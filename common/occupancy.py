@@ -51,6 +51,13 @@ class BlockedGrid:
             return True
         return self.flags[math.floor(y / self.res) * self.nx + math.floor(x / self.res)] == 1
 
+    def room(self, x: float, y: float) -> float:
+        """How far [m] the cell of (x, y) lies from the nearest blocked cell (centre to centre,
+        in whole cells); 0 when it is blocked or outside the bounds."""
+        if self.blocked(x, y):
+            return 0.0
+        return self.steps[math.floor(y / self.res) * self.nx + math.floor(x / self.res)] * self.res
+
     def segment_free(self, ax: float, ay: float, bx: float, by: float) -> bool:
         """True if every cell the segment passes through is free and inside the bounds.
 
@@ -159,11 +166,13 @@ def blocked_from_circles(geometry: GridGeometry, circles: np.ndarray,
     return _grid(geometry, blocked)
 
 
-def nearest_free(grid: BlockedGrid, x: float, y: float,
-                 radius: float) -> tuple[float, float] | None:
-    """The centre of the free cell inside the bounds nearest to (x, y), within ``radius`` [m];
-    (x, y) itself if it is free; None if there is none."""
-    if not grid.blocked(x, y):
+def nearest_free(grid: BlockedGrid, x: float, y: float, radius: float,
+                 beyond_m: float = 0.0) -> tuple[float, float] | None:
+    """The centre of the free cell inside the bounds nearest to (x, y), within ``radius`` [m],
+    at least ``beyond_m`` [m] from every blocked cell (centre to centre); (x, y) itself if it
+    is such; None if there is none."""
+    need = math.ceil(beyond_m / grid.res - 1e-9) if beyond_m > 0 else 1
+    if grid.room(x, y) >= need * grid.res - 1e-9:
         return x, y
     res = grid.res
     c0 = max(0, math.floor((max(x - radius, grid.bounds[0])) / res))
@@ -172,8 +181,8 @@ def nearest_free(grid: BlockedGrid, x: float, y: float,
     r1 = min(grid.ny, math.ceil(min(y + radius, grid.bounds[3]) / res))
     if c1 <= c0 or r1 <= r0:
         return None
-    flags = np.frombuffer(grid.flags, np.uint8).reshape(grid.ny, grid.nx)[r0:r1, c0:c1]
-    rows, cols = np.nonzero(flags == 0)
+    steps = np.frombuffer(grid.steps, np.uint8).reshape(grid.ny, grid.nx)[r0:r1, c0:c1]
+    rows, cols = np.nonzero(steps >= need)
     if not len(rows):
         return None
     cx, cy = (cols + c0 + 0.5) * res, (rows + r0 + 0.5) * res

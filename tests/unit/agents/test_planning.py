@@ -15,11 +15,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from agents import tree as tree_index
+from agents.legs import plan_legs
 from agents.planning import plan
 from agents.tree import Tree
 from common.config import ForestConfig, load_config
-from common.grid import GridGeometry
-from common.occupancy import blocked_from_circles, nearest_free
+from common.grid import Cell, GridGeometry
+from common.occupancy import blocked_from_circles, blocked_grids, nearest_free
 from world.forest import generate_forest
 
 PARAMS = load_config().planning
@@ -137,3 +138,38 @@ def _check_index(nodes, later, queries, cell: float, radius: float) -> None:
         assert math.isclose(d[tree.nearest(x, y)], d.min(), abs_tol=1e-12)
         m = tree.nearest_after(x, y, n0, ids[k], dists[k])
         assert math.isclose(d[m], d.min(), abs_tol=1e-12)
+
+
+def _half_seen_trunk(centre: tuple[float, float], radius: float) -> np.ndarray:
+    """Map states of a 10 m x 10 m area at 0.1 m where only the west third of a trunk's skin
+    is mapped (what a drone sees of it from the west)."""
+    geometry = GridGeometry(10.0, 10.0, 0.1)
+    states = np.zeros(geometry.shape, np.uint8)
+    for a in np.linspace(2 * math.pi / 3, 4 * math.pi / 3, 40):
+        x, y = centre[0] + radius * math.cos(a), centre[1] + radius * math.sin(a)
+        states[int(y / 0.1), int(x / 0.1)] = Cell.OCCUPIED
+    return states
+
+
+def test_a_goal_keeps_the_hidden_margin_from_what_is_mapped_where_there_is_room() -> None:
+    geometry = GridGeometry(10.0, 10.0, 0.1)
+    centre, radius = (5.0, 5.0), 0.3
+    _check, grid = blocked_grids(geometry, _half_seen_trunk(centre, radius), (0.25, 0.35))
+    goal = (5.45, 5.0)  # free on the map, 0.15 m from the trunk's unseen east skin
+    assert not grid.blocked(*goal) and grid.room(*goal) < PARAMS.hidden_m
+    assert nearest_free(grid, *goal, 1.5) == goal
+    moved = nearest_free(grid, *goal, 1.5, PARAMS.hidden_m)
+    assert moved is not None and grid.room(*moved) >= PARAMS.hidden_m - 1e-9
+    assert math.dist(moved, centre) - radius >= PARAMS.inflation_m  # clear of the real skin
+    assert nearest_free(grid, *goal, 0.05, PARAMS.hidden_m) is None  # no such room so near
+    job = plan_legs(grid, _check, (1.0, 5.0), [goal], 0, PARAMS, np.random.default_rng(0),
+                    clock_of([0.0]), 0.35, False, mock.Mock(plans=[], planning_ms=[]))
+    while True:
+        try:
+            next(job)
+        except StopIteration as done:
+            legs = done.value
+            break
+    end = legs.path[legs.marks[0].row]  # where the leg to the goal ends
+    assert grid.room(*end) >= PARAMS.hidden_m - 1e-9 and not legs.marks[0].reason
+    assert math.dist(end, centre) - radius >= PARAMS.inflation_m
