@@ -105,12 +105,24 @@ def run_rescue(repo_root, tmp_path, mission, *args: str) -> dict:
     return json.loads((tmp_path / "report.json").read_text())
 
 
-def test_two_persons_are_both_served(repo_root, tmp_path, mission) -> None:
-    report = run_rescue(repo_root, tmp_path, mission, "--set", "forest.persons=2")
-    assert report["outcome"] == "complete" and len(report["persons"]) == 2
+def test_a_crowded_airspace_serves_every_person_and_no_drone_comes_near_another(
+        repo_root, tmp_path, mission) -> None:
+    """The crowded scenario's fleet (5 scouts, 2 rescue drones, 4 persons, the BFS allocator,
+    whose tours cross most) over a quarter of the default forest at its density: every
+    take-off, climb, delivery and landing waits for clear airspace (issue 17)."""
+    report = run_rescue(repo_root, tmp_path, mission, "--scenario", "scenarios/crowded.toml",
+                        "--drones", "5", "--set", "forest.trees=50")
+    assert report["outcome"] == "complete" and report["allocator"] == "bfs"
+    assert len(report["persons"]) == 4 and sorted(report["rescue_order"]) == [1, 2, 3, 4]
     assert all(p["status"] == "delivered" and p["package_distance_m"] <= 1.0
                for p in report["persons"])
-    assert sorted(report["rescue_order"]) == [1, 2]
+    separation = report["separation"]
+    assert separation["violations"] == 0 and separation["minimum"] >= 1.0
+    assert report["collisions"] == 0 and not any(report["contacts"].values())
+    assert report["min_trunk_clearance_m"] >= 0.15
+    logs = "".join((tmp_path / f"agent-{d}.log").read_text()
+                   for d in ("d1", "d2", "d3", "d4", "d5", "r1", "r2"))
+    assert "holding for a clear column" in logs or "stopped short of" in logs
 
 
 def test_an_enclosed_person_is_reported_unreachable_and_the_mission_completes(
