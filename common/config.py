@@ -176,8 +176,9 @@ class PlanningConfig:
     lookahead_m: float = _num(0.6, 0.05, 50.0)
     waypoint_spacing_m: float = _num(0.25, 0.01, 10.0)
     goal_shift_m: float = _num(1.5, 0.0, 50.0)  # a blocked goal moves to free ground this near
-    hidden_m: float = _num(0.35, 0.0, 10.0)  # goals keep this much more room: a trunk seen
-    # from one side may reach this far behind what is mapped of it (the widest trunk's radius)
+    hidden_m: float = _num(0.15, 0.0, 10.0)  # goals keep this much more room: a trunk seen
+    # from one side reaches further than its mapped skin (its widest radius, 0.35 m, pushed
+    # goals of dense forests into pockets between trunks that later closed)
     max_attempts: int = _num(5, 1, 1000)  # failed replans before a goal is unreachable
     seed: int = _num(-1, -1, 2**32 - 1)  # of the planners' streams alone (-1: the mission's)
 

@@ -9,8 +9,9 @@ Flies each scenario (``default``: the default mission; ``crowded``: ``scenarios/
 and prints one row per mission: outcome, the separation rule's lowest value and its violations
 (physics ticks below 1, ``common.separation``), the least trunk clearance [m], the contacts
 between drones and with trunks, and the coverage time [sim s]. With ``--base TREE`` the same
-missions are flown by that checkout too, alternating (A = ``TREE``, B = this one), and the
-coverage time of B over A is given per mission. ``--json FILE`` keeps every row.
+missions (of the ``--base-scenarios``, default: ``default``) are flown by that checkout too,
+alternating (A = ``TREE``, B = this one), and the coverage time of B over A is summarised.
+``--json FILE`` keeps every row.
 """
 
 from __future__ import annotations
@@ -54,6 +55,8 @@ def main() -> None:
                         default=["bfs", "balanced"])
     parser.add_argument("--base", type=Path, default=None, metavar="TREE",
                         help="another checkout to fly the same missions, alternating")
+    parser.add_argument("--base-scenarios", nargs="+", choices=sorted(SCENARIOS),
+                        default=["default"], help="the scenarios --base flies too")
     parser.add_argument("--json", type=Path, default=None, metavar="FILE")
     args = parser.parse_args()
     trees = [("B", ROOT)] if args.base is None else [("A", args.base), ("B", ROOT)]
@@ -62,6 +65,8 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="bench_separation_") as scratch:
         for n, (scenario, allocator, seed) in enumerate(todo, 1):
             for label, tree in trees:
+                if label == "A" and scenario not in args.base_scenarios:
+                    continue
                 run_dir = Path(scratch) / f"{label}-{scenario}-{allocator}-{seed}"
                 options = (*SCENARIOS[scenario], "--allocator", allocator)
                 _, report = fly(tree, seed, run_dir, *options)

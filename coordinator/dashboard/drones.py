@@ -59,6 +59,23 @@ class DroneRow:
     link: Link
     failsafe: bool
     rescuing: bool
+    waits: str = ""  # what it waits for in the airspace (``airspace_wait``)
+
+
+COLUMN_WAIT = "waiting for a clear column: "  # how an agent's status says it holds for one
+CRUISE_WAIT = "stopped short of "  # ... and that its cruise stopped short of a column
+
+
+def airspace_wait(detail: str) -> str:
+    """What an agent's status ``detail`` says its drone waits for in the airspace, in short:
+    ``column`` (its request not heard yet), ``column: d1`` (the drone in the way), or ``""``
+    when it does not wait."""
+    if detail.startswith(COLUMN_WAIT):
+        who = detail[len(COLUMN_WAIT):].split(" ")[0]
+        return "column" if who == "its" else f"column: {who}"
+    if detail.startswith(CRUISE_WAIT):
+        return f"column: {detail[len(CRUISE_WAIT):].split(chr(39))[0]}"
+    return ""
 
 
 def drone_marker(role: Role, index: int) -> str:
@@ -160,4 +177,5 @@ class DroneTrack:
                         drone_marker(self.role, self.index),
                         self.status.mode if self.status is not None else "-", x, y, z, speed,
                         cell, cells_done, self.replans, self.link(now_wall_s, ended),
-                        bool(s is not None and s.failsafe), self.rescuing)
+                        bool(s is not None and s.failsafe), self.rescuing,
+                        airspace_wait(self.status.detail) if self.status is not None else "")

@@ -176,7 +176,8 @@ def drone_table(rows: list[DroneRow], lines: int, width: int = 120) -> Panel:
     as a rich ``Table``: a tenth of the time, and the columns are known."""
     body: list[list[tuple[str, str]]] = []
     for r in rows:
-        mode = ("failsafe", "bold red") if r.failsafe else (r.mode, "")
+        mode = ("failsafe", "bold red") if r.failsafe else \
+            (f"{r.mode} for {r.waits}", "yellow") if r.waits else (r.mode, "")
         body.append([(f"{r.drone_id} {r.marker}", f"bold {drone_colour(r)}"),
                      ("scout>rescue" if r.rescuing else r.role.value, ""), mode,
                      (_num(r.x), ""), (_num(r.y), ""), (_num(r.altitude, 2), ""),

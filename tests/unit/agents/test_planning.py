@@ -155,12 +155,12 @@ def test_a_goal_keeps_the_hidden_margin_from_what_is_mapped_where_there_is_room(
     geometry = GridGeometry(10.0, 10.0, 0.1)
     centre, radius = (5.0, 5.0), 0.3
     _check, grid = blocked_grids(geometry, _half_seen_trunk(centre, radius), (0.25, 0.35))
-    goal = (5.45, 5.0)  # free on the map, 0.15 m from the trunk's unseen east skin
+    goal = (5.38, 5.0)  # free on the map, 0.08 m from the trunk's unseen east skin
     assert not grid.blocked(*goal) and grid.room(*goal) < PARAMS.hidden_m
     assert nearest_free(grid, *goal, 1.5) == goal
     moved = nearest_free(grid, *goal, 1.5, PARAMS.hidden_m)
     assert moved is not None and grid.room(*moved) >= PARAMS.hidden_m - 1e-9
-    assert math.dist(moved, centre) - radius >= PARAMS.inflation_m  # clear of the real skin
+    assert math.dist(moved, centre) - radius >= 0.15  # the least clearance a drone may have
     assert nearest_free(grid, *goal, 0.05, PARAMS.hidden_m) is None  # no such room so near
     job = plan_legs(grid, _check, (1.0, 5.0), [goal], 0, PARAMS, np.random.default_rng(0),
                     clock_of([0.0]), 0.35, False, mock.Mock(plans=[], planning_ms=[]))
@@ -172,4 +172,4 @@ def test_a_goal_keeps_the_hidden_margin_from_what_is_mapped_where_there_is_room(
             break
     end = legs.path[legs.marks[0].row]  # where the leg to the goal ends
     assert grid.room(*end) >= PARAMS.hidden_m - 1e-9 and not legs.marks[0].reason
-    assert math.dist(end, centre) - radius >= PARAMS.inflation_m
+    assert math.dist(end, centre) - radius >= 0.15

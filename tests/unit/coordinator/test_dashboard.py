@@ -21,7 +21,7 @@ from common.messages import (
     MissionStatus,
     WorldEvent,
 )
-from coordinator.dashboard.drones import TRAIL_POINTS, Link, Role
+from coordinator.dashboard.drones import TRAIL_POINTS, Link, Role, airspace_wait
 from coordinator.dashboard.events import TIME_COLUMN, event_log
 from coordinator.dashboard.glyphs import COVERAGE_BG, legend_items
 from coordinator.dashboard.state import DashboardState
@@ -119,6 +119,23 @@ def test_every_drone_gets_a_row_with_role_mode_position_speed_and_cell(cfg) -> N
     row = {r.drone_id: r for r in state.rows(0.5)}["d1"]
     assert row.speed == pytest.approx(math.hypot(1.2, 0.5)) and row.altitude == 3.0
     assert row.cell == (1, 2) and row.cells_done == 4 and row.role is Role.SCOUT
+
+
+def test_a_drone_waiting_for_clear_airspace_says_for_what_in_its_mode(cfg) -> None:
+    assert airspace_wait("waiting for a clear column: d1 is 0.46 m from the column at 3.0 m") \
+        == "column: d1"
+    assert airspace_wait("waiting for a clear column: its request is not heard yet") == "column"
+    assert airspace_wait("stopped short of r2's column (0.36 m)") == "column: r2"
+    assert airspace_wait("no path found within the planning budget (5 attempts)") == ""
+    state = flying_state(cfg)
+    state.on_message(KEY, agent_status("d2", 10.0, "holding", detail="waiting for a clear "
+                                       "column: d3 flies a column 0.40 m away"), 0.0)
+    state.on_message(KEY, agent_status("d3", 10.0, "flying",
+                                       detail="stopped short of d1's column (0.30 m)"), 0.0)
+    text = text_of(render(state, 0.5, 160, 40))
+    assert "holding for column: d3" in line_with(text, "d2 2")
+    assert "flying for column: d1" in line_with(text, "d3 3")
+    assert "for column" not in line_with(text, "d1 1")
 
 
 def test_coverage_counts_the_scanned_share_of_the_reachable_cells(cfg) -> None:
