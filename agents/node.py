@@ -230,7 +230,7 @@ class AgentNode:
             del self.recent[oldest]
         self.map_link.sync(self.clock)
         frame = self.inputs.newest()
-        if frame is None or self._unheard_coordinator(frame):
+        if frame is None:
             return None
         synced = self._still_synced(frame)
         missing = self.inputs.missing(frame, synced)
@@ -250,22 +250,6 @@ class AgentNode:
         due = self.inputs.take(frame, synced)
         self._act_on(due)
         return due.state
-
-    def _unheard_coordinator(self, frame: int) -> bool:
-        """Whether frame ``frame`` waits because the coordinator is present (its token came)
-        but nothing it published has reached this agent yet: until then its ticks may not
-        either (its route to us may lag our route to it), and a tick this agent never gets
-        would hold it for good. Bounded by ``INPUT_WAIT_S``."""
-        if not self.coordinator_present or self._coordinator_heard > -float("inf"):
-            return False
-        if self._waiting_since is None or self._waiting_since[0] != frame:
-            self._waiting_since = (frame, self.wall_clock())
-        if self.wall_clock() - self._waiting_since[1] < INPUT_WAIT_S:
-            return True
-        self._coordinator_heard = self.wall_clock()  # (once)
-        self.note_nondeterminism(f"answered frame {frame} without having heard the coordinator "
-                                 f"after {INPUT_WAIT_S:g} s")
-        return False
 
     def _still_synced(self, frame: int) -> bool:
         """Whether frame ``frame`` waits for the coordinator's tick: not once the coordinator
@@ -360,7 +344,8 @@ class AgentNode:
             problem = tick_fault(msg, self._reach())
             if problem is not None:
                 self.bus.reject("tick", self.bus.keys.mission_tick, problem)
-            elif msg.frame > self.last_frame and self.coordinator_present:
+            elif msg.frame > self.last_frame and self.coordinator_present is not False:
+                # (its token may come after its first ticks: held, they apply once it has)
                 self._ticked, self._rejoining = True, False
                 self.inputs.add(msg)
                 if MissionPhase(msg.phase).final and self.final_frame is None:

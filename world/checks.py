@@ -62,6 +62,6 @@ def status_fault(status: MissionStatus, frame: int, frame_dt: float) -> str | No
     """Why a mission status is refused: the coordinator's clock follows the world's, so a status
     stamped beyond the next frame is from the future."""
     now = frame * frame_dt
-    if status.sim_time > now + frame_dt:
+    if status.sim_time > now + 1.5 * frame_dt:  # (half a frame: frame times are rounded)
         return f"sim time {status.sim_time} is in the future (now {now})"
     return None

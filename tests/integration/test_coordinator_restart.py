@@ -65,13 +65,17 @@ def test_a_killed_coordinator_comes_back_from_its_journal_and_the_mission_comple
                 resent.update(task.cell_array.tolist())
     assert not resent & scanned_before  # nothing scanned is handed out again
 
-    # while it was gone the scouts held: each reported holding before the restart's first status
+    # while it was gone the scouts only finished the cell ahead (then held, if it was gone long
+    # enough): no scout's status in the gap is further on its task than one waypoint past
+    # where it was when the coordinator was killed (two: it may hear of the death a frame late)
     first_back = next(m.wall_ns for m in after if m.key == keys.mission_status)
-    gap = [m for m in after if m.wall_ns < first_back and m.key.endswith("/status")
-           and "/drone/d" in m.key]
-    holding = {decode(AgentStatus, m.payload).sender for m in gap
-               if decode(AgentStatus, m.payload).mode == "holding"}
-    assert holding == {"d1", "d2"}
+    for d in ("d1", "d2"):
+        key = keys.drone_status(d)
+        at_kill = [decode(AgentStatus, m.payload) for m in before if m.key == key][-1]
+        gap = [decode(AgentStatus, m.payload) for m in after
+               if m.wall_ns < first_back and m.key == key]
+        assert gap and all(s.assignment == at_kill.assignment
+                           and s.progress <= at_kill.progress + 2 for s in gap), d
     for d in ("d1", "d2"):
         log = (tmp_path / f"agent-{d}.log").read_text()
         assert "the coordinator is gone" in log and "the coordinator is back" in log

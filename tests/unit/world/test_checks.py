@@ -64,5 +64,6 @@ def test_a_status_may_be_stamped_up_to_one_frame_ahead_of_the_world() -> None:
     now = 480 * DT
     assert status_fault(status(0.0), 480, DT) is None
     assert status_fault(status(now + DT), 480, DT) is None
+    assert status_fault(status(0.5), 23, 5 / 240) is None  # 23 * dt + dt rounds below 0.5
     assert status_fault(status(now + 2 * DT), 480, DT) == (
         f"sim time {now + 2 * DT} is in the future (now {now})")
