@@ -46,25 +46,14 @@ def digests_of(run_dir: Path) -> tuple[str, dict[str, tuple[int, str]]]:
     return run_digests(run_dir, json.loads((run_dir / "mission.json").read_text())["name"])
 
 
-def test_a_mission_flown_again_beside_a_cpu_hog_is_the_same_mission(
-        small_run, repo_root, tmp_path) -> None:
-    first_dir, first_proc = small_run
-    assert first_proc.returncode == 0, first_proc.stderr[-3000:]
-    first_report, first_keys = digests_of(first_dir)
-    with cpu_hogs(1):
-        report, keys, full = fly(repo_root, tmp_path)
-    assert full["deterministic"] is True, full["nondeterminism"]
-    assert differences(first_keys, keys) == []
-    assert len(keys) > 10 and sum(n for n, _ in keys.values()) > 1000  # a whole mission
-    assert report == first_report
-
-
 def test_two_cpu_hogs_slow_a_mission_down_and_change_nothing(small_run, repo_root,
                                                              tmp_path) -> None:
     first_dir, _ = small_run
     first_report, first_keys = digests_of(first_dir)
-    with cpu_hogs(2):  # one per core
+    with cpu_hogs(2):  # one per core (one hog was a test of its own: this one is harder)
         report, keys, full = fly(repo_root, tmp_path)
     assert full["outcome"] == "complete" and full["degradation"]["losses"] == []
     assert full["deterministic"] is True, full["nondeterminism"]
-    assert differences(first_keys, keys) == [] and report == first_report
+    assert differences(first_keys, keys) == []
+    assert len(keys) > 10 and sum(n for n, _ in keys.values()) > 1000  # a whole mission
+    assert report == first_report
