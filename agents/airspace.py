@@ -19,13 +19,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from common.messages import Claim, Traffic
+from common.messages import CRUISE_WAIT, Claim, Traffic
 from common.separation import AIRBORNE_M, RADIUS_XY_M, RADIUS_Z_M
 
 CLEAR_XY_M = RADIUS_XY_M + 0.05  # a drone this far from a column's axis is clear of it
 BAND_Z_M = RADIUS_Z_M + 0.05  # a column reaches this far above and below its altitudes
 BRAKE_MPS2 = 1.0  # the deceleration any drone told to stop is counted on (half the least)
 REACH_MARGIN_M = 0.3  # a cruise looks this much further ahead than it needs to stop
+NOT_HEARD = "its request for the column is not heard yet"
 
 
 @dataclass(frozen=True)
@@ -77,7 +78,7 @@ def hold_reason(drone_id: str, claim: Claim, traffic: Traffic,
     me = traffic.index(drone_id)
     heard = traffic.claims[me] if me is not None else None
     if heard is None or not same_column(heard, claim):
-        return "its request for the column is not heard yet"
+        return NOT_HEARD
     for j, other in enumerate(traffic.drone_ids):
         if j == me:
             continue
@@ -117,5 +118,5 @@ def brake_reason(drone_id: str, altitude: float, ahead: np.ndarray, traffic: Tra
         gaps = np.hypot(points[:, 0] - theirs[0], points[:, 1] - theirs[1])
         if other == yielding or (len(gaps) and float(gaps.min()) < CLEAR_XY_M + theirs[4]):
             what = "lost drone" if traffic.lost[j] else "column"
-            return other, f"stopped short of {other}'s {what} ({float(gaps.min()):.2f} m)"
+            return other, f"{CRUISE_WAIT}{other}'s {what} ({float(gaps.min()):.2f} m)"
     return None

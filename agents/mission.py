@@ -18,19 +18,19 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from agents.airspace import (
+    NOT_HEARD,
     REACH_MARGIN_M,
     AirspaceRule,
     activated,
     brake_reason,
     column,
     hold_reason,
-    same_column,
 )
 from agents.flight import FlightEnd, PlanningRecord, TaskAnswer
 from agents.navigator import Navigator, NavState
 from common.config import ControlConfig, FlightConfig, PlanningConfig, RescueConfig
 from common.control import Setpoint, touched_down
-from common.messages import AgentMode, Claim, Task, TaskKind, Traffic, Vec3
+from common.messages import COLUMN_WAIT, AgentMode, Claim, Task, TaskKind, Traffic, Vec3
 from common.occupancy import BlockedGrid
 from common.trajectory import Leg
 
@@ -272,14 +272,7 @@ class TaskFlight:
         self.claim = column(here[0], here[1], here[2], end[2], since)
         self._climb_to, self.mode = mode, AgentMode.HOLDING
         self._hold = None if grounded else np.asarray(here, float)
-        self._wait = "waiting for a clear column: its request is not heard yet"
-
-    def _traffic_heard(self) -> bool:
-        """The newest traffic shows this drone's request (else it is not heard yet)."""
-        traffic, claim = self._traffic, self.claim
-        k = traffic.index(self.drone_id) if traffic is not None else None
-        heard = traffic.claims[k] if traffic is not None and k is not None else None
-        return heard is not None and claim is not None and same_column(heard, claim)
+        self._wait = COLUMN_WAIT + NOT_HEARD
 
     def _try_column(self, t: float, position: np.ndarray) -> None:
         """At a traffic frame, start the vertical move waited for if the column is clear."""
@@ -288,10 +281,10 @@ class TaskFlight:
         assert self.rule is not None and self._leg is not None and self._climb_to is not None
         why = hold_reason(self.drone_id, self.claim, self._traffic, self.rule)
         if why is not None:
-            said = self._wait.removeprefix("waiting for a clear column: ").split(" ")[0]
-            if why.split(" ")[0] != said and self._traffic_heard():  # a new drone in the way
+            said = self._wait.removeprefix(COLUMN_WAIT).split(" ")[0]
+            if why != NOT_HEARD and why.split(" ")[0] != said:  # a new drone in the way
                 log.info("%s: holding for a clear column: %s", self.drone_id, why)
-            self._wait = f"waiting for a clear column: {why}"
+            self._wait = COLUMN_WAIT + why
             return
         here = _vec3(position) if self._hold is not None else self._leg.start
         end = (self.claim[0], self.claim[1], float(self._leg.end[2]))
@@ -326,11 +319,15 @@ class TaskFlight:
         if why is None:
             if self._yield is not None:
                 log.info("%s: %s's column is clear: going on", self.drone_id, self._yield)
-            self._yield, self._wait, nav.braking = None, "", False
+            self._go_on(nav)
             return
         if self._yield != why[0]:
             log.info("%s: %s", self.drone_id, why[1])
         self._yield, self._wait, nav.braking = why[0], why[1], True
+
+    def _go_on(self, nav: Navigator) -> None:
+        """Yield to no column any more."""
+        self._yield, self._wait, nav.braking = None, "", False
 
     def _navigate(self, t: float, position: np.ndarray, velocity: np.ndarray,
                   dt: float) -> Setpoint:
@@ -350,13 +347,13 @@ class TaskFlight:
                 here = _vec3(position)
                 low = (here[0], here[1], self._rescue.delivery_height_m)
                 descent = min(self.speed, self.limits.max_descent_mps)
-                self._yield, self._wait, nav.braking = None, "", False
+                self._go_on(nav)
                 self._vertical(AgentMode.DELIVERING, t, here, low, descent)
             elif self.task.kind == TaskKind.RESCUE:
                 self.rescues[-1]["reason"] = nav.reason
                 self._hover_at(sp.position)
             elif self.task.kind == TaskKind.RETURN:
-                self._yield, self._wait, nav.braking = None, "", False
+                self._go_on(nav)
                 self._land(t, _vec3(position))
             else:
                 self._hover_at(sp.position)

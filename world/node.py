@@ -166,7 +166,8 @@ class WorldNode:
         if late is not None:
             self.bus.reject("cmd", self.bus.keys.drone_cmd(cmd.sender), late)
             return None
-        claim = claim_fault(cmd.claim, self.physics.state(self.index[cmd.sender]).position)
+        claim = None if cmd.claim is None else claim_fault(  # (no physics query without one)
+            cmd.claim, self.physics.state(self.index[cmd.sender]).position)
         if claim is not None:
             self.bus.reject("cmd", self.bus.keys.drone_cmd(cmd.sender), claim)
             return None

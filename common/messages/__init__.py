@@ -53,10 +53,12 @@ from common.messages.mission import (
     WorldEvent,
 )
 from common.messages.sync import Beat, Tick
-from common.messages.traffic import Claim, Traffic
+from common.messages.traffic import COLUMN_WAIT, CRUISE_WAIT, Claim, Traffic
 
 __all__ = [
+    "COLUMN_WAIT",
     "COORDINATOR",
+    "CRUISE_WAIT",
     "MAX_FRAME",
     "MAX_RPM",
     "MAX_SIM_TIME",

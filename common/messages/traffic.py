@@ -26,6 +26,10 @@ MAX_ALTITUDE_M = 1000.0
 MAX_SPREAD_M = 100.0
 MAX_SPEED_MPS = 100.0
 MAX_TRAFFIC = 1000  # drones one traffic message may list (a mission has at most 80)
+# How an agent's status ``detail`` begins while its drone waits in the airspace: holding for a
+# clear column ("... d1 is 0.46 m from the column"), or stopped short of one ("... d2's column")
+COLUMN_WAIT = "waiting for a clear column: "
+CRUISE_WAIT = "stopped short of "
 
 
 def check_claim(claim: Claim, field: str) -> None:

@@ -12,7 +12,7 @@ from collections import deque
 from dataclasses import dataclass
 from enum import StrEnum
 
-from common.messages import AgentMode, AgentStatus, DroneState
+from common.messages import COLUMN_WAIT, CRUISE_WAIT, AgentMode, AgentStatus, DroneState
 
 STALE_AFTER_S = 2.0  # wall s without a drone state before its link counts as stale
 TRAIL_EVERY_S = 0.5  # sim s between trail points ...
@@ -60,10 +60,6 @@ class DroneRow:
     failsafe: bool
     rescuing: bool
     waits: str = ""  # what it waits for in the airspace (``airspace_wait``)
-
-
-COLUMN_WAIT = "waiting for a clear column: "  # how an agent's status says it holds for one
-CRUISE_WAIT = "stopped short of "  # ... and that its cruise stopped short of a column
 
 
 def airspace_wait(detail: str) -> str:
