@@ -78,6 +78,17 @@ def vec3(text: str) -> tuple[float, float, float]:
     return x, y, z
 
 
+def port_number(text: str) -> int:
+    """Parse a TCP port (0: any free one)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a port number, got {text!r}") from None
+    if not 0 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"port {value} outside 0..65535")
+    return value
+
+
 def check_target(cfg: MissionConfig, target: tuple[float, float, float],
                  drones: int = 1, spacing: float = 0.0) -> None:
     """Refuse a ``--goto`` target outside the area or the sky (``ConfigError``)."""

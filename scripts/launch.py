@@ -29,7 +29,14 @@ from datetime import datetime
 from pathlib import Path
 
 from common.bus_layout import Layout, free_port
-from common.cli import Parser, add_mission_arguments, check_target, mission_config_from_args, vec3
+from common.cli import (
+    Parser,
+    add_mission_arguments,
+    check_target,
+    mission_config_from_args,
+    port_number,
+    vec3,
+)
 from common.config import ConfigError, CoverageConfig, FlightConfig, MissionConfig, number
 from common.files import write_json
 from common.process import (
@@ -42,6 +49,7 @@ from common.process import (
 from common.supervisor import GRACE_S, Child, Supervisor, tail
 from scripts.mission import (
     TARGET_SPACING_M,
+    VIEWER_ROLES,
     LauncherRecord,
     plan_children,
     watch,
@@ -52,6 +60,7 @@ from world.forest import mission_forest
 ROOT = Path(__file__).resolve().parent.parent
 PRELOAD_AFTER_S = 60.0  # wall s after the start: import the analysis even if the world is slow
 RECORDER_DRAIN_S = 30.0  # wall s the recorder has, once stopped, to write what it holds
+FOXGLOVE_PORT = 8765  # the live view's WebSocket port when --foxglove names none
 NAME = "run_swarm"  # every refusal is one line "run_swarm: error: ..." and exit status 2
 EXIT_STATUS = f"""\
 exit status:
@@ -96,6 +105,11 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--no-figures", action="store_true",
                         help="write report.json only, not the figures and summary.md "
                              "(scripts/plot_run.py RUN_DIR draws them later; default: all)")
+    parser.add_argument("--foxglove", type=port_number, nargs="?", const=FOXGLOVE_PORT,
+                        default=None, metavar="PORT",
+                        help="serve the mission live to Foxglove on ws://127.0.0.1:PORT "
+                             f"(default port {FOXGLOVE_PORT}; see README; default: no live "
+                             "view)")
     parser.add_argument("--no-dashboard", action="store_true",
                         help="no live terminal view; plain progress lines only (default: the "
                              "dashboard)")
@@ -214,7 +228,8 @@ def run(args: argparse.Namespace, cfg: MissionConfig, sup: Supervisor) -> int:
     try:
         children = plan_children(cfg, mission_argv(args), args.goto, Layout(args.layout),
                                  free_port(), args.gui, sup.run_dir,
-                                 dashboard=not args.no_dashboard)
+                                 dashboard=not args.no_dashboard,
+                                 foxglove_port=args.foxglove)
         for child in children:
             sup.start(child)
             if child.role == "recorder" and not sup.wait_ready(child, RECORDER_READY):
@@ -227,7 +242,7 @@ def run(args: argparse.Namespace, cfg: MissionConfig, sup: Supervisor) -> int:
         code = (watch(children) if args.goto
                 else watch_mission(sup, children, echo=args.no_dashboard, record=record))
         for child in children:
-            if child.role == "dashboard":
+            if child.role in VIEWER_ROLES:
                 sup.stop(child, GRACE_S)  # it ends by itself once it saw the end
         for child in children:
             if child.role == "recorder":

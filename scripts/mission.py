@@ -24,6 +24,7 @@ from common.supervisor import GRACE_S, Child, Supervisor, describe_exit, tail
 
 TARGET_SPACING_M = 0.5  # drone i flies to --goto + (i * spacing, 0, 0)
 MISSION_ROLES = ("world", "coordinator", "agent")  # the others serve or watch the mission
+VIEWER_ROLES = ("dashboard", "foxglove")  # read-only: one that stops never stops the mission
 MAX_RESTARTS = 3  # of a coordinator that died, each from its journal
 LAUNCHER_RECORD = "launcher.json"  # what the launcher had to do (``LauncherRecord``)
 
@@ -31,10 +32,11 @@ LAUNCHER_RECORD = "launcher.json"  # what the launcher had to do (``LauncherReco
 def plan_children(cfg: MissionConfig, mission_args: list[str],
                   goto: tuple[float, float, float] | None, layout: Layout, port: int,
                   gui: bool = False, run_dir: Path | None = None,
-                  dashboard: bool = False) -> list[Child]:
+                  dashboard: bool = False, foxglove_port: int | None = None) -> list[Child]:
     """The processes of one mission, in start order (``goto`` None: the coverage mission).
     With a run directory the recorder comes first (in the peer layout it is the hub the others
-    join, so that it hears the mission from its first message); the dashboard comes last."""
+    join, so that it hears the mission from its first message); the viewers come last: the
+    Foxglove live view on ``foxglove_port`` (None: none), then the dashboard."""
     into = ["--run-dir", str(run_dir)] if run_dir else []
     py = [sys.executable, "-m"]
     children = []
@@ -58,6 +60,10 @@ def plan_children(cfg: MissionConfig, mission_args: list[str],
         children.append(Child("agent", drone, [*py, "agents", "--id", drone, *flight,
                                                *mission_args, *into,
                                                *bus_args(layout, port, False)]))
+    if foxglove_port is not None:
+        children.append(Child("foxglove", "foxglove", [
+            *py, "scripts.view3d", *mission_args, "--port", str(foxglove_port),
+            *bus_args(layout, port, False)]))
     if dashboard:
         children.append(Child("dashboard", "dashboard", [
             *py, "coordinator.dashboard", *mission_args, *bus_args(layout, port, False)],
@@ -193,8 +199,8 @@ def _watch_mission(sup: Supervisor, children: list[Child], echo: bool, voice: Vo
                    record: LauncherRecord) -> int:
     progress = Progress(next((c.log for c in children if c.role == "coordinator"), None)
                         if echo else None, voice)
-    watched = [c for c in children if c.role != "dashboard"]
-    dashboards = [c for c in children if c.role == "dashboard"]
+    watched = [c for c in children if c.role not in VIEWER_ROLES]
+    viewers = [c for c in children if c.role in VIEWER_ROLES]
     ended: float | None = None  # when the world and the coordinator had both exited
     restarts = 0
     while any(c.role in MISSION_ROLES for c in watched):
@@ -245,13 +251,13 @@ def _watch_mission(sup: Supervisor, children: list[Child], echo: bool, voice: Vo
             sup.failure = f"the {c.name} process failed: {describe_exit(code)}"
             let_notice(watched, record=record, voice=voice)
             return EXIT_TIMEOUT if code == EXIT_TIMEOUT else EXIT_FAILED
-        for c in list(dashboards):
+        for c in list(viewers):
             code = c.poll()
             if code is not None:
-                dashboards.remove(c)
+                viewers.remove(c)
                 if code != EXIT_OK:
                     record.add(c, "died", describe_exit(code), code)
-                    voice.say(f"launcher: the dashboard stopped: {describe_exit(code)}; the "
+                    voice.say(f"launcher: the {c.name} stopped: {describe_exit(code)}; the "
                               f"mission goes on (see {c.log})")
         time.sleep(0.1)
     progress.poll()
@@ -290,7 +296,7 @@ def watch(children: list[Child], voice: Voice | None = None) -> int:
 
 def _watch(children: list[Child], voice: Voice) -> int:
     agents = [c for c in children if c.role == "agent"]
-    others = [c for c in children if c.role not in ("agent", "dashboard")]
+    others = [c for c in children if c.role not in ("agent", *VIEWER_ROLES)]
     done: set[str] = set()
     while len(done) < len(agents):
         for c in agents:

@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -87,9 +88,35 @@ def write_figures_and_summary(run_dir: Path, report: dict[str, Any],
     """The run's PNG figures and ``summary.md`` (see ``scripts.analysis.figures``); then,
     for a degraded mission, a warning on standard error (``warn_degraded``)."""
     figures = write_figures(run_dir, report)
-    summary = write_summary(run_dir, report, figures)
+    views = write_views(run_dir, who)
+    summary = write_summary(run_dir, report, figures, views)
     print(f"{who}: {len(figures)} figures and {summary}", flush=True)
     warn_degraded(report, who)
+
+
+def write_views(run_dir: Path, who: str = "launcher") -> list[Path]:
+    """``foxglove.mcap`` (the 3D scene for Foxglove) and ``mission.mp4`` (the animation from
+    above) from the run's recording; none without one. A view that cannot be made is said on
+    standard error and left out: it never fails the run."""
+    if not (Path(run_dir) / RECORDING).exists():
+        return []
+    from scripts.view3d.animate import write_animation
+    from scripts.view3d.export import export
+    out: list[Path] = []
+    try:
+        t0 = time.process_time()
+        mcap, counts = export(run_dir)
+        print(f"{who}: {sum(counts.values())} Foxglove messages on {len(counts)} topics in "
+              f"{mcap} ({time.process_time() - t0:.1f} s CPU)", flush=True)
+        out.append(mcap)
+        t0 = time.process_time()
+        animation = write_animation(run_dir)
+        print(f"{who}: {animation.frames} frames ({animation.speedup:g}x) in {animation.path} "
+              f"({time.process_time() - t0:.1f} s CPU)", flush=True)
+        out.append(animation.path)
+    except (OSError, ValueError, RuntimeError) as exc:
+        print(f"{who}: warning: no 3D view or animation: {exc}", file=sys.stderr, flush=True)
+    return out
 
 
 def warn_degraded(report: dict[str, Any], who: str = "launcher") -> None:

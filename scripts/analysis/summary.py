@@ -241,26 +241,43 @@ def _figures(figures: Sequence[str]) -> list[str]:
     return lines
 
 
+VIEWS = {"mission.mp4": "the mission from above, from its recording",
+         "foxglove.mcap": "the 3D scene: open it in Foxglove with docs/foxglove_layout.json"}
+
+
+def _views(views: Sequence[str]) -> list[str]:
+    if not views:
+        return []
+    return ["", "## Replay", "", *(f"- [{name}]({name}): {VIEWS.get(Path(name).name, '')}"
+                                   for name in views)]
+
+
 def render_summary(report: Mapping, figures: Sequence[str] = (),
-                   title: str = "Mission summary") -> str:
+                   title: str = "Mission summary", views: Sequence[str] = ()) -> str:
     """The summary's Markdown text: outcome and reason, the verdict, drones and allocator, sim
     and wall time, coverage against the lower bound, collisions, map quality, planning, bus
     drops, whether the run is deterministic, what degraded the mission, persons with rescue
     paths against the optimum, the drones, then ``figures`` (paths relative to the summary)
-    as images. Wall and CPU times come from the report's ``timing``."""
+    as images and ``views`` (the animation, the Foxglove file) as links. Wall and CPU times
+    come from the report's ``timing``."""
     lines = [f"# {title}", "", *_outcome(report), _fleet(report), _time(report),
              *_coverage(report), *_health(report), *_determinism(report),
              *_degradation(report), *_persons(report),
-             *_drones(report), *_figures(figures)]
+             *_drones(report), *_views(views), *_figures(figures)]
     return "\n".join(lines) + "\n"
 
 
-def write_summary(run_dir: Path, report: dict, figures: list[Path]) -> Path:
-    """Write ``summary.md`` into ``run_dir`` from the mission report, linking ``figures`` by
-    their paths relative to ``run_dir``; returns its path."""
+def write_summary(run_dir: Path, report: dict, figures: list[Path],
+                  views: Sequence[Path] = ()) -> Path:
+    """Write ``summary.md`` into ``run_dir`` from the mission report, linking ``figures`` and
+    ``views`` by their paths relative to ``run_dir``; returns its path."""
     run_dir = Path(run_dir)
-    links = [Path(os.path.relpath(Path(f).resolve(), run_dir.resolve())).as_posix()
-             for f in figures]
+
+    def links(paths: Sequence[Path]) -> list[str]:
+        return [Path(os.path.relpath(Path(f).resolve(), run_dir.resolve())).as_posix()
+                for f in paths]
+
     out = run_dir / "summary.md"
-    out.write_text(render_summary(report, links, f"Mission summary: {run_dir.resolve().name}"))
+    out.write_text(render_summary(report, links(figures),
+                                  f"Mission summary: {run_dir.resolve().name}", links(views)))
     return out

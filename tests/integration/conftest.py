@@ -10,6 +10,8 @@ from pathlib import Path
 
 import pytest
 
+from common.bus_layout import free_port
+from tests.integration.foxglove_client import Collector
 from tests.integration.missions import cells_scanned, finish, launch, process_pid, wait_for
 
 # The small mission most end-to-end tests fly: two scouts and the rescue drone over 15 m x 15 m
@@ -26,16 +28,28 @@ def new_mission() -> str:
 
 
 @pytest.fixture(scope="session")
-def small_run(repo_root: Path, tmp_path_factory: pytest.TempPathFactory
+def small_view() -> Collector:
+    """The Foxglove WebSocket client ``small_run`` connects to its live view (not started)."""
+    return Collector(f"ws://127.0.0.1:{free_port()}")
+
+
+@pytest.fixture(scope="session")
+def small_run(repo_root: Path, tmp_path_factory: pytest.TempPathFactory, small_view: Collector
               ) -> tuple[Path, subprocess.CompletedProcess]:
     """One real mission on the small forest (two scouts, the rescue drone, a person at a
-    known spot): its run directory and the launcher's exit status and output."""
+    known spot), with the Foxglove live view that ``small_view`` listens to all along: its
+    run directory and the launcher's exit status and output."""
     run_dir = tmp_path_factory.mktemp("small_run")
-    proc = subprocess.run([str(repo_root / "scripts" / "run_swarm.sh"), "--no-dashboard", *SMALL,
-                           *PERSON_AT, "--mission", new_mission(), "--run-dir",
-                           str(run_dir)], capture_output=True, text=True, timeout=300,
-                          cwd=repo_root)
-    return run_dir, proc
+    port = small_view.url.rsplit(":", 1)[1]
+    proc = launch(repo_root, "--no-dashboard", *SMALL, *PERSON_AT, "--foxglove", port,
+                  "--mission", new_mission(), "--run-dir", str(run_dir))
+    small_view.start()
+    try:
+        done = finish(proc, 300)
+    finally:
+        small_view.join(30)  # the view closes the connection as it exits
+        small_view.stop()
+    return run_dir, done
 
 
 @pytest.fixture(scope="session")

@@ -35,7 +35,8 @@ def test_the_run_directory_holds_figures_a_summary_and_the_processes(small_run) 
     for name in FIGURES:
         assert f"]({name})" in summary
     roles = Counter(p["role"] for p in json.loads((run_dir / "processes.json").read_text()))
-    assert roles == {"recorder": 1, "world": 1, "coordinator": 1, "agent": 3}
+    assert roles == {"recorder": 1, "world": 1, "coordinator": 1, "agent": 3, "foxglove": 1}
+    assert "](mission.mp4)" in summary and "](foxglove.mcap)" in summary
 
 
 def test_the_recording_holds_every_message_the_processes_sent(small_run) -> None:
