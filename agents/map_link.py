@@ -3,7 +3,10 @@
 A map update is checked when it arrives (it must fit the replica, and its ``seq`` the sim time)
 and then held (``agents.inputs``) until a tick lets it in; one the coordinator's updates can no
 longer bring (a gap) is made up by a snapshot asked of its queryable. The inflated grids are
-rebuilt from the replica after it changed, at most every ``INFLATE_EVERY_S`` of sim time.
+rebuilt from the replica at the first tick after an occupied cell changed: with the map's
+updates at ``map.update_hz`` (5 Hz), a trunk's side first seen blocks a path within one update.
+(Rebuilding at most every 0.5 s let a scout follow a path 0.03 m past a trunk's side it had
+just seen, into it: default mission, seed 6, d2.)
 """
 
 from __future__ import annotations
@@ -19,8 +22,6 @@ from common.grid import GridGeometry
 from common.messages import MapSnapshot, MapUpdate
 from common.occupancy import BlockedGrid, blocked_grids
 from common.replica import MapReplica
-
-INFLATE_EVERY_S = 0.5  # sim s between rebuilds of the inflated map (a distance transform)
 
 
 class MapLink:
@@ -38,7 +39,6 @@ class MapLink:
         self.replica = MapReplica(GridGeometry(cfg.forest.width_m, cfg.forest.height_m,
                                                cfg.map.resolution_m))
         self._dirty = True  # the inflated map must be (re)built from the replica
-        self._next_inflate = 0.0  # sim time [s] of the next rebuild at the earliest
 
     def file(self, update: MapUpdate, sim_time: float) -> None:
         """Check ``update`` as it arrives (``sim_time``: the newest state's [s]) and hold it
@@ -67,14 +67,12 @@ class MapLink:
                     self.inputs.map_taken = max(self.inputs.map_taken, self.replica.seq)
                 self._dirty = True
 
-    def inflated(self, sim_time: float) -> tuple[BlockedGrid, BlockedGrid] | None:
+    def inflated(self) -> tuple[BlockedGrid, BlockedGrid] | None:
         """The grids to check paths on and to plan on (inflated by ``planning.inflation_m``,
-        and by ``slack_m`` more), when the replica changed and a rebuild is due at
-        ``sim_time`` [s]; else None."""
-        if not self._dirty or sim_time < self._next_inflate:
+        and by ``slack_m`` more), when the replica changed since the last; else None."""
+        if not self._dirty:
             return None
         self._dirty = False
-        self._next_inflate = sim_time + INFLATE_EVERY_S
         inflation = self.cfg.planning.inflation_m
         check, plan = blocked_grids(self.replica.geometry, self.replica.states,
                                     (inflation, inflation + self.cfg.planning.slack_m))

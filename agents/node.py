@@ -163,7 +163,7 @@ class AgentNode:
         self._answered_wall = self.wall_clock()
         kin = Kinematics.from_state(state.position, state.orientation, state.velocity,
                                     state.angular_velocity)
-        grids = self.map_link.inflated(state.sim_time)
+        grids = self.map_link.inflated()
         if grids is not None:
             self.flight.update_map(*grids)
         before = self.flight.mode
