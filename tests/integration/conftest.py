@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from common.bus_layout import free_port
-from tests.integration.foxglove_client import Collector
+from scripts.view3d.client import Collector
 from tests.integration.missions import cells_scanned, finish, launch, process_pid, wait_for
 
 # The small mission most end-to-end tests fly: two scouts and the rescue drone over 15 m x 15 m

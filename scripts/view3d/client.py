@@ -1,6 +1,7 @@
-"""A Foxglove WebSocket client for the tests: it connects to the live view, subscribes to
-every channel the server advertises and keeps each message, decoded against the schema the
-server advertised with it (protobuf through ``mcap-protobuf-support``, or JSON)."""
+"""A minimal Foxglove WebSocket client (for the tests and the benchmark): it connects to the
+live view, subscribes to every channel the server advertises and keeps each message, decoded
+against the schema the server advertised with it (protobuf through ``mcap-protobuf-support``,
+or JSON). Needs the ``test`` extras (websockets, mcap-protobuf-support)."""
 
 from __future__ import annotations
 
@@ -16,8 +17,9 @@ from mcap.records import Schema
 from mcap_protobuf.decoder import DecoderFactory
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
+from websockets.typing import Subprotocol
 
-SUBPROTOCOL = "foxglove.sdk.v1"
+SUBPROTOCOL = Subprotocol("foxglove.sdk.v1")
 MESSAGE_DATA = 1  # the opcode of a binary message-data frame
 
 
