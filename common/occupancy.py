@@ -96,11 +96,13 @@ class BlockedGrid:
                 dtx = 1.0 / abs(ux) if ux else math.inf
                 dty = 1.0 / abs(uy) if uy else math.inf
                 while d < 2:
+                    if min(tnx, tny) >= length - 1e-9:  # it ends in this cell or on its side
+                        return clear[int(by) * nx + int(bx)] > 0
                     if tnx < tny:
                         t, tnx, col = tnx, tnx + dtx, col + (1 if sx else -1)
                     else:
                         t, tny, row = tny, tny + dty, row + (1 if sy else -1)
-                    if t >= length or not (0 <= col < nx and 0 <= row < ny):
+                    if not (0 <= col < nx and 0 <= row < ny):
                         return clear[int(by) * nx + int(bx)] > 0
                     d = clear[row * nx + col]
                     if d == 0:

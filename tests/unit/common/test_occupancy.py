@@ -47,3 +47,22 @@ def test_some_of_these_cases_are_blocked_and_some_free() -> None:
         grid = blocked_from_circles(GEOMETRY, np.array([[1.6 + trunk_dx, 6.0, 0.2]]), 0.25)
         answers.add(grid.segment_free(1.6, Y0, math.nextafter(1.6, 0.0), Y1))
     assert answers == {True, False}
+
+
+def test_a_segment_ending_on_a_cell_corner_is_judged_alike_both_ways() -> None:
+    """RRT* found this leg (a forest of the planning property test, seed 2512): it ends on the
+    corner (14.0, 14.0), and rounding put its last crossing of y = 14.0 a hair before its end,
+    so the walk stepped into the blocked cell beside the corner that the segment only touches
+    there, and called the leg blocked one way and free the other. A crossing at the end is no
+    crossing: the walk ends in the end point's cell."""
+    from common.config import ForestConfig
+    from world.forest import generate_forest
+    side = 15.0
+    cfg = ForestConfig(width_m=side, height_m=side, trees=45, launch_clearance_m=1.5,
+                       persons=0)
+    forest = generate_forest(cfg, (1.0, 1.0), np.random.default_rng(2512))
+    grid = blocked_from_circles(GridGeometry(side, side, 0.1), forest.trees, 0.25)
+    flags = np.frombuffer(grid.flags, np.uint8).reshape(grid.ny, grid.nx)
+    assert flags[140, 139] == 1 and flags[140, 140] == 0  # beside the corner, blocked
+    a, b = (13.774405406902394, 13.772587580927095), (14.0, 14.0)
+    assert grid.segment_free(*a, *b) and grid.segment_free(*b, *a)
