@@ -253,6 +253,16 @@ class Bus:
             return sum(self.dropped[c] for c in self._presence_counters)
 
 
+ACCESS_CONTROL_LOG = "zenoh::net::routing::interceptor::access_control"
+
+
+def log_refusals() -> None:
+    """Have Zenoh log (on standard error) each key and identity its access control decides on
+    first, refusals included ("... is unauthorized to Put (ingress) on KEY"), and its
+    warnings; ``RUST_LOG`` overrides."""
+    zenoh.init_log_from_env_or(f"warn,{ACCESS_CONTROL_LOG}=trace")
+
+
 def serve_router(cfg: BusConfig, stop: threading.Event) -> None:
     """Run a Zenoh router (a session in router mode) until ``stop`` is set."""
     with zenoh.open(zenoh_config(BusConfig(BusMode.ROUTER, cfg.listen, cfg.connect,

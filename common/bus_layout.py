@@ -14,6 +14,7 @@ class Layout(StrEnum):
 
     PEER = "peer"  # every process a peer that also listens; gossip links them all directly
     ROUTER = "router"  # a router process, every other process its client
+    SECURE = "secure"  # the router layout over mutual TLS, with access control (scripts/secure)
 
 
 def free_port() -> int:
@@ -27,6 +28,9 @@ def bus_args(layout: Layout, port: int, hub: bool) -> list[str]:
     """Zenoh flags of one process: the hub listens on ``port``, the others join it (in the
     router layout every process is a client of the router on ``port``)."""
     endpoint = f"tcp/{LOOPBACK}:{port}"
+    if layout is Layout.SECURE:
+        raise ValueError("the secure layout's flags name each process's identity: "
+                         "scripts.mission.plan_children gives them")
     if layout is Layout.ROUTER:
         return ["--mode", "client", "--connect", endpoint]
     if hub:

@@ -28,7 +28,7 @@ from dataclasses import asdict
 from datetime import datetime
 from pathlib import Path
 
-from common.bus_layout import Layout, free_port
+from common.bus_layout import LOOPBACK, Layout, free_port
 from common.cli import (
     Parser,
     add_mission_arguments,
@@ -98,6 +98,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                              f"{number(CoverageConfig.time_limit_s)})")
     parser.add_argument("--layout", choices=[v.value for v in Layout], default=Layout.PEER.value,
                         help="Zenoh layout on loopback (default: peer; see README)")
+    parser.add_argument("--secure", action="store_const", dest="layout",
+                        const=Layout.SECURE.value,
+                        help="the same as --layout secure: a router over mutual TLS with access "
+                             "control, a certificate per process in RUN_DIR/pki (see README)")
     parser.add_argument("--gui", action="store_true",
                         help="open PyBullet's 3D window (needs a display; default: none)")
     parser.add_argument("--run-dir", type=Path, default=None, metavar="DIR",
@@ -226,10 +230,14 @@ def run(args: argparse.Namespace, cfg: MissionConfig, sup: Supervisor) -> int:
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
     try:
-        children = plan_children(cfg, mission_argv(args), args.goto, Layout(args.layout),
-                                 free_port(), args.gui, sup.run_dir,
-                                 dashboard=not args.no_dashboard,
-                                 foxglove_port=args.foxglove)
+        layout, port = Layout(args.layout), free_port()
+        files = None
+        if layout is Layout.SECURE:
+            from scripts.secure.setup import secure_files
+            files = secure_files(sup.run_dir, cfg, LOOPBACK, port)
+        children = plan_children(cfg, mission_argv(args), args.goto, layout, port, args.gui,
+                                 sup.run_dir, dashboard=not args.no_dashboard,
+                                 foxglove_port=args.foxglove, zenoh_files=files)
         for child in children:
             sup.start(child)
             if child.role == "recorder" and not sup.wait_ready(child, RECORDER_READY):

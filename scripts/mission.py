@@ -32,41 +32,52 @@ LAUNCHER_RECORD = "launcher.json"  # what the launcher had to do (``LauncherReco
 def plan_children(cfg: MissionConfig, mission_args: list[str],
                   goto: tuple[float, float, float] | None, layout: Layout, port: int,
                   gui: bool = False, run_dir: Path | None = None,
-                  dashboard: bool = False, foxglove_port: int | None = None) -> list[Child]:
+                  dashboard: bool = False, foxglove_port: int | None = None,
+                  zenoh_files: dict[str, Path] | None = None) -> list[Child]:
     """The processes of one mission, in start order (``goto`` None: the coverage mission).
     With a run directory the recorder comes first (in the peer layout it is the hub the others
     join, so that it hears the mission from its first message); the viewers come last: the
-    Foxglove live view on ``foxglove_port`` (None: none), then the dashboard."""
+    Foxglove live view on ``foxglove_port`` (None: none), then the dashboard. The secure
+    layout needs ``zenoh_files``: each identity's Zenoh file (``scripts.secure.setup``)."""
     into = ["--run-dir", str(run_dir)] if run_dir else []
     py = [sys.executable, "-m"]
     children = []
+
+    def bus(identity: str, hub: bool = False) -> list[str]:
+        if layout is not Layout.SECURE:
+            return bus_args(layout, port, hub)
+        assert zenoh_files is not None, "the secure layout needs its Zenoh files"
+        return ["--mode", "client", "--zenoh-config", str(zenoh_files[identity])]
+
     if layout is Layout.ROUTER:
         children.append(Child("router", "router", [*py, "common.router", "--listen",
                                                     f"tcp/127.0.0.1:{port}"]))
+    elif layout is Layout.SECURE:
+        assert zenoh_files is not None, "the secure layout needs its Zenoh files"
+        children.append(Child("router", "router", [*py, "common.router", "--zenoh-config",
+                                                    str(zenoh_files["router"])]))
     if run_dir is not None:
         children.append(Child("recorder", "recorder", [
-            *py, "coordinator.recorder", *mission_args, *into,
-            *bus_args(layout, port, hub=True)]))
+            *py, "coordinator.recorder", *mission_args, *into, *bus("recorder", hub=True)]))
     children.append(Child("world", "world", [*py, "world", *mission_args,
                                              *(["--gui"] if gui else []), *into,
-                                             *bus_args(layout, port, hub=run_dir is None)]))
+                                             *bus("world", hub=run_dir is None)]))
     children.append(Child("coordinator", "coordinator", [
         *py, "coordinator", *mission_args, *into, *(["--no-dispatch"] if goto else []),
-        *bus_args(layout, port, False)]))
+        *bus("coordinator")]))
     for i, drone in enumerate(cfg.drone_ids if goto else cfg.all_drone_ids):
         flight = []
         if goto is not None:
             flight = ["--goto", f"{goto[0] + TARGET_SPACING_M * i},{goto[1]},{goto[2]}"]
         children.append(Child("agent", drone, [*py, "agents", "--id", drone, *flight,
-                                               *mission_args, *into,
-                                               *bus_args(layout, port, False)]))
+                                               *mission_args, *into, *bus(drone)]))
     if foxglove_port is not None:
         children.append(Child("foxglove", "foxglove", [
             *py, "scripts.view3d", *mission_args, "--port", str(foxglove_port),
-            *bus_args(layout, port, False)]))
+            *bus("foxglove")]))
     if dashboard:
         children.append(Child("dashboard", "dashboard", [
-            *py, "coordinator.dashboard", *mission_args, *bus_args(layout, port, False)],
+            *py, "coordinator.dashboard", *mission_args, *bus("dashboard")],
             foreground=True))
     return children
 

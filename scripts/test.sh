@@ -7,6 +7,6 @@ EXTRAS=test source "$(dirname "${BASH_SOURCE[0]}")/bootstrap.sh"
 cd "$ROOT"
 ruff check .
 mypy --strict common
-mypy world agents coordinator scripts/analysis scripts/view3d
+mypy world agents coordinator scripts/analysis scripts/view3d scripts/secure
 # two workers: the missions one at a time on one, every other module on either (tests/conftest.py)
 exec python -m pytest -n 2 --dist loadgroup --no-loadscope-reorder "$@"

@@ -245,10 +245,31 @@ def evaluate_run(run_dir: Path, wall_s: float | None = None) -> dict:
         collisions=sum(len(d["collisions"]) for d in world["drones"].values()),
         **safety_figures(world), drones=list(drones.values()),
         map=map_quality(geometry, saved["states"], trees, np.asarray(world["trunks_hit"], int)),
-        planning=planning, bus=bus)
+        planning=planning, bus=bus, layout=layout_of(run_dir))
     out = with_determinism(with_degradation(report, run_dir, coord, world), run_dir)
     out["timing"] = timing_figures(run_dir, sim_s, wall_s, planning_cpu, coord, bus_timing)
     return out
+
+
+def layout_of(run_dir: Path) -> dict[str, str]:
+    """How the processes met (``processes.json``): ``layout`` (``peer``, ``router`` or
+    ``secure``, a router whose Zenoh file enables access control) and ``security``."""
+    path = run_dir / "processes.json"
+    rows = json.loads(path.read_text()) if path.exists() else []
+    router = next((r for r in rows if r.get("role") == "router"), None)
+    if router is None:
+        return {"layout": "peer", "security": "none: every process on loopback trusts the bus"}
+    argv = router.get("argv", [])
+    if "--zenoh-config" in argv:
+        conf = Path(argv[argv.index("--zenoh-config") + 1])
+        acl = json.loads(conf.read_text()).get("access_control", {}) if conf.exists() else {}
+        if acl.get("enabled"):
+            return {"layout": "secure",
+                    "security": "mutual TLS with a certificate per process (its common name "
+                                "its identity), access control at the router: default "
+                                f"{acl.get('default_permission')}, {len(acl.get('rules', []))} "
+                                "rules"}
+    return {"layout": "router", "security": "none: plain TCP, no access control"}
 
 
 def safety_figures(world: dict) -> dict:

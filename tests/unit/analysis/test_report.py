@@ -187,6 +187,7 @@ EXPECTED: dict[str, Any] = {
     "bus": {"dropped": DROPPED, "sent": SENT,
             "recorded": {"file": "recording.mcap", "messages": 54, "per_key": PER_KEY},
             "missing": {}},
+    "layout": {"layout": "peer", "security": "none: every process on loopback trusts the bus"},
     "degradation": NOTHING_DEGRADED,
     "timing": TIMING,
 }
@@ -217,7 +218,7 @@ def test_a_goto_run_has_no_mission_fields(tmp_path: Path) -> None:
     (tmp_path / "coordinator_results.json").write_text(json.dumps({}))
     report = evaluate_run(tmp_path)
     assert list(report) == ["sim_time_s", "collisions", "contacts", "separation",
-                            "min_trunk_clearance_m", "drones", "map", "planning", "bus",
+                            "min_trunk_clearance_m", "drones", "map", "planning", "bus", "layout",
                             "degraded", "deterministic", "nondeterminism", "degradation",
                             "timing"]
     assert report["degraded"] == [] and report["degradation"] == NOTHING_DEGRADED
