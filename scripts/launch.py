@@ -233,8 +233,8 @@ def run(args: argparse.Namespace, cfg: MissionConfig, sup: Supervisor) -> int:
         layout, port = Layout(args.layout), free_port()
         files = None
         if layout is Layout.SECURE:
-            from scripts.secure.setup import secure_files
-            files = secure_files(sup.run_dir, cfg, LOOPBACK, port)
+            from scripts.secure.setup import PKI_DIR, secure_files
+            files = secure_files(sup.run_dir / PKI_DIR, cfg, LOOPBACK, port)
         children = plan_children(cfg, mission_argv(args), args.goto, layout, port, args.gui,
                                  sup.run_dir, dashboard=not args.no_dashboard,
                                  foxglove_port=args.foxglove, zenoh_files=files)

@@ -1,5 +1,5 @@
-"""The secure layout of one mission on one machine: its certificates and Zenoh files in
-``RUN_DIR/pki`` (made before any process starts), one per process identity."""
+"""The secure layout of one mission: its certificates and Zenoh files (``RUN_DIR/pki`` on one
+machine; one directory copied to every host across several), one per process identity."""
 
 from __future__ import annotations
 
@@ -15,11 +15,11 @@ from scripts.secure.zenoh_files import client_config, router_config, write
 PKI_DIR = "pki"
 
 
-def secure_files(run_dir: Path, cfg: MissionConfig, host: str, port: int,
+def secure_files(directory: Path, cfg: MissionConfig, host: str, port: int,
                  now: dt.datetime | None = None) -> dict[str, Path]:
-    """Identity -> its Zenoh configuration file (``router`` for the router's), for a router
-    listening on ``tls/HOST:PORT`` and every other process its client."""
-    directory = run_dir / PKI_DIR
+    """Write ``directory``; identity -> its Zenoh configuration file (``router`` for the
+    router's), for a router listening on ``tls/HOST:PORT`` and every other process its
+    client."""
     keys = Keys(cfg.name)
     acl_grants = grants(keys, cfg.all_drone_ids)
     pki = mission_pki(directory, cfg.name, list(acl_grants), [host],
