@@ -106,3 +106,23 @@ def test_the_router_delivers_what_the_list_allows_and_nothing_else(secured) -> N
     assert commands == [KEYS.drone_cmd("d1")]
     assert d1_own == [KEYS.drone_state("d1")] and d2_states == [KEYS.drone_state("d2")]
     assert d1_states == [KEYS.drone_state("d1")]  # a wildcard hears only its own keys
+
+
+def test_the_secure_cli_makes_the_files_and_says_what_each_host_runs(tmp_path, capsys) -> None:
+    from scripts.secure.__main__ import main
+    assert main(["--router", "10.1.2.3:7447", "--out", str(tmp_path / "pki"), "--mission",
+                 "m1", "--drones", "2", "--set", "coverage.allocator=bfs"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    names = {"router", "recorder", "world", "coordinator", "d1", "d2", "r1", "dashboard"}
+    for name in names:
+        conf = json.loads((tmp_path / "pki" / f"{name}.json5").read_text())
+        assert any(str(tmp_path / "pki" / f"{name}.json5") in line for line in out), name
+        assert "tls/10.1.2.3:7447" in json.dumps(conf)
+    assert all("--set coverage.allocator=\"bfs\"" in line for line in out if "--mission" in line)
+
+
+def test_the_secure_cli_names_a_bad_router_address(tmp_path, capsys) -> None:
+    from scripts.secure.__main__ import main
+    with pytest.raises(SystemExit) as stop:
+        main(["--router", "nowhere", "--out", str(tmp_path / "x")])
+    assert stop.value.code == 2 and "--router" in capsys.readouterr().err
