@@ -4,7 +4,8 @@ Frame k shows the mission at sim time k * ``speedup`` / ``fps`` [s] (and a last 
 end): the true trunks in grey, the shared map's occupied cells in brown as it grows, the
 coverage cells tinted by state, each drone with its trail, the persons and the rescue
 flights, sim time and progress in the title. The recording is read once, in order, into the
-3D view's ``Scene``. MP4 (H.264) through the ffmpeg that ships in ``imageio-ffmpeg``'s wheel.
+3D view's ``Scene``. What never changes is drawn once and what moves over it each frame
+(blitting); the frames go to the ffmpeg that ships in ``imageio-ffmpeg``'s wheel (H.264).
 """
 
 from __future__ import annotations
@@ -14,9 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import imageio_ffmpeg
-import matplotlib
 import numpy as np
-from matplotlib.animation import FFMpegWriter
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import PatchCollection
 from matplotlib.figure import Figure
@@ -68,7 +67,7 @@ def write_animation(run_dir: Path, speedup: float = 6.0, fps: int = 10,
     scene = Scene(cfg)
     w, h = cfg.forest.width_m, cfg.forest.height_m
     fig = Figure(figsize=(SIZE_PX / DPI, SIZE_PX / DPI), dpi=DPI)
-    FigureCanvasAgg(fig)  # drawn off screen, whatever the display
+    canvas = FigureCanvasAgg(fig)  # drawn off screen, whatever the display
     ax = fig.add_subplot()
     fig.subplots_adjust(left=0.07, right=0.98, bottom=0.06, top=0.93)
     ax.set_xlim(0, w)
@@ -81,14 +80,17 @@ def write_animation(run_dir: Path, speedup: float = 6.0, fps: int = 10,
     if trees is not None:
         ax.add_collection(PatchCollection([Circle((x, y), r) for x, y, r in trees],
                                           facecolor=(0.6, 0.6, 0.6, 0.35), edgecolor="none"))
-    cell_rgba = np.array([CELL_RGBA[k] for k in sorted(CELL_RGBA)], float)
-    g = scene.cell_geometry
-    cells = ax.imshow(np.zeros((g.ny, g.nx, 4)), origin="lower", interpolation="nearest",
-                      extent=(0, g.nx * g.resolution_m, 0, g.ny * g.resolution_m), zorder=1)
-    m = scene.map_geometry
-    mapped = ax.imshow(np.zeros((m.ny, m.nx, 4)), origin="lower", interpolation="nearest",
-                       extent=(0, m.nx * m.resolution_m, 0, m.ny * m.resolution_m), zorder=2)
-    brown = np.array([0.55, 0.35, 0.15, 1.0])
+    # the cells' tints and the map's occupied cells as one RGBA raster at the map's resolution
+    cell_rgba = np.array([[round(255 * v) for v in CELL_RGBA[k]] for k in sorted(CELL_RGBA)],
+                         np.uint8)
+    m, g = scene.map_geometry, scene.cell_geometry
+    centers = m.centers(np.arange(m.size))
+    cell_of = g.index_of(centers).reshape(m.shape)  # map cell -> its coverage cell
+    raster = ax.imshow(np.zeros((*m.shape, 4), np.uint8), origin="lower",
+                       interpolation="nearest",
+                       extent=(0, m.nx * m.resolution_m, 0, m.ny * m.resolution_m), zorder=1)
+    brown = np.array([140, 89, 38, 255], np.uint8)
+    pending = np.zeros(g.size, np.uint8)  # before the first status: every cell pending
     trails = {d: ax.plot([], [], lw=1.2, color=ROLE_RGB[v.role], alpha=0.8, zorder=3)[0]
               for d, v in scene.drones.items()}
     bodies = {d: ax.plot([], [], "o", ms=7, mec="white", mew=1.0, color=ROLE_RGB[v.role],
@@ -98,18 +100,25 @@ def write_animation(run_dir: Path, speedup: float = 6.0, fps: int = 10,
     flown = ax.plot([], [], lw=2.5, color=(1.0, 0.3, 0.0), zorder=4)[0]
     persons = ax.scatter([], [], s=120, marker="*", zorder=6, edgecolors="black")
     title = ax.set_title("")
-    step = speedup / fps
-    writer = FFMpegWriter(fps=fps, codec="libx264", extra_args=["-pix_fmt", "yuv420p"])
-    matplotlib.rcParams["animation.ffmpeg_path"] = imageio_ffmpeg.get_ffmpeg_exe()
+    moving = [raster, *trails.values(), flown, *bodies.values(), persons,
+              *labels.values(), title]
+    for artist in moving:
+        artist.set_animated(True)
+    canvas.draw()  # what never changes (axes, trunks), drawn once
+    background = canvas.copy_from_bbox(fig.bbox)
+    width, height = canvas.get_width_height()
     out = run_dir / ANIMATION
+    writer = imageio_ffmpeg.write_frames(str(out), (width, height), fps=fps, codec="libx264",
+                                         pix_fmt_in="rgb24", pix_fmt_out="yuv420p",
+                                         macro_block_size=8, ffmpeg_log_level="error")
+    writer.send(None)  # start ffmpeg
     frames, last = 0, 0.0
-    with writer.saving(fig, str(out), dpi=DPI):
-        for t in moments(scene, recorded(recording, cfg), step):
+    try:
+        for t in moments(scene, recorded(recording, cfg), speedup / fps):
             status = scene.status
-            if status is not None:
-                cells.set_data(cell_rgba[status.cell_array.reshape(g.ny, g.nx)])
+            states = status.cell_array if status is not None else pending
             occupied = (scene.map.grid == Cell.OCCUPIED)[..., None]
-            mapped.set_data(np.where(occupied, brown, 0.0))
+            raster.set_data(np.where(occupied, brown, cell_rgba[states[cell_of]]))
             for d, view in scene.drones.items():
                 if view.state is None:
                     continue
@@ -128,8 +137,14 @@ def write_animation(run_dir: Path, speedup: float = 6.0, fps: int = 10,
             done = f"{status.cells_scanned}/{status.cells_total} cells, {status.phase}" \
                 if status is not None else "waiting"
             title.set_text(f"sim t = {t:6.1f} s   {done}   ({speedup:g}x)")
-            writer.grab_frame()
+            canvas.restore_region(background)  # then only what moves, over it (blitting)
+            for artist in moving:
+                fig.draw_artist(artist)
+            rgb = np.asarray(canvas.buffer_rgba())[..., :3]
+            writer.send(np.ascontiguousarray(rgb).tobytes())
             frames, last = frames + 1, t
             if progress is not None:
                 progress(t)
+    finally:
+        writer.close()
     return Animation(out, frames, (SIZE_PX, SIZE_PX), speedup, last)
