@@ -94,6 +94,10 @@ class Flight(Protocol):
     def see_traffic(self, traffic: Traffic) -> None:
         """The world's ``Traffic`` of this frame (validated), before ``update``."""
 
+    def planned(self) -> tuple[int, np.ndarray] | None:
+        """The path followed from now on (rows x, y [m; world]) with a number that changes
+        with every new plan; None while it follows none."""
+
     def update(self, t: float, position: np.ndarray, velocity: np.ndarray,
                dt: float) -> Setpoint | None:
         """This frame's setpoint at sim time ``t`` [s] (``dt`` [s] since the last frame), or
@@ -173,6 +177,11 @@ class GotoFlight:
 
     def see_traffic(self, traffic: Traffic) -> None:
         """Nothing to do: a goto flight claims no column and yields to none."""
+
+    def planned(self) -> tuple[int, np.ndarray] | None:
+        nav = self.navigator
+        path = nav.planned() if nav is not None else None
+        return None if nav is None or path is None else (nav.accepted, path)
 
     def assign(self, task: Task) -> TaskAnswer:
         """A goto flight flies its fixed target: it refuses every task."""

@@ -195,6 +195,15 @@ class TaskFlight:
         """The world's traffic of this frame: what the next ``update`` decides by."""
         self._traffic, self._traffic_new = traffic, True
 
+    def planned(self) -> tuple[int, np.ndarray] | None:
+        """The current task's path (the number: its assignment and plans, one increasing
+        count) from the task's navigator; None while it follows none."""
+        nav = self.navigator
+        path = nav.planned() if nav is not None else None
+        if nav is None or path is None:
+            return None
+        return self.assignment * 1_000_000 + nav.accepted, path
+
     def update(self, t: float, position: np.ndarray, velocity: np.ndarray,
                dt: float) -> Setpoint | None:
         self._position = np.asarray(position, float)

@@ -78,6 +78,7 @@ class Navigator:
     plans: list[Plan] = field(default_factory=list)
     planning_ms: list[float] = field(default_factory=list)  # thread CPU time of each planned leg
     first_path_m: float | None = None  # length of the first path accepted
+    accepted: int = 0  # paths accepted so far (``planned`` changes with each)
     braking: bool = False  # stop on the path and wait there (``agents.airspace``), until unset
     _grid: BlockedGrid | None = None  # what paths are checked against
     _plan_grid: BlockedGrid | None = None  # what paths are planned on: a little more inflated
@@ -183,6 +184,14 @@ class Navigator:
         if removed:
             self._planned = removed[0].goal
         self._job, self._replan, self._cut = None, False, True
+
+    def planned(self, every: int = 4) -> np.ndarray | None:
+        """The path being followed (rows x, y [m; world]), every ``every``-th of its
+        waypoints and its end; None when it follows none."""
+        f = self._follower
+        if f is None or self.state is not NavState.FOLLOWING:
+            return None
+        return np.vstack([f.path[:-1:every], f.path[-1:]])
 
     def ahead(self, xy: np.ndarray, distance: float) -> np.ndarray:
         """The drone's position and the vertices of its path up to ``distance`` [m] along it
@@ -380,6 +389,7 @@ class Navigator:
             self._marks = [Mark(m.goal, rows[max(m.row - 1 + shift, 0)], m.reason)
                            for m in legs.marks]
         self.state = NavState.FOLLOWING
+        self.accepted += 1
         if self._follower is not None:
             self._pass_goals(xy)
         if self.passed == len(self.goals) and not self.reached:

@@ -187,6 +187,7 @@ class AgentNode:
         self._cmd.put(RotorCommand(self.drone_id, state.frame, rpm, self.flight.take_drop(),
                                    self.flight.claim))
         self.outbox.status_if_due(state, self.flight)
+        self.outbox.path_if_new(state, self.flight)
 
     def take_task(self, task: Task) -> None:
         """Validate the coordinator's task (the codec checked its form) and hand it on."""

@@ -10,6 +10,8 @@ kept, to be sent again when it is back.
 
 from __future__ import annotations
 
+import numpy as np
+
 from agents.flight import Flight
 from agents.reports import (
     StatusKey,
@@ -29,6 +31,7 @@ from common.messages import (
     ObstacleReport,
     PersonReport,
     PersonSighting,
+    PlannedPath,
 )
 from common.ticks import closes_window
 
@@ -45,6 +48,8 @@ class Outbox:
         self.last_status: AgentStatus | None = None
         self._obstacles = bus.publisher(keys.drone_obstacles(drone_id))
         self._persons = bus.publisher(keys.drone_person(drone_id))
+        self._paths = bus.publisher(keys.drone_path(drone_id))
+        self._path_version: int | None = None  # of the last path sent
         self._reported: StatusKey | None = None  # of the last status sent
         self._since = 0  # the first frame the next status's report count covers
         self._reports = 0  # obstacle and person reports sent of frames since then
@@ -97,6 +102,17 @@ class Outbox:
                                         self._reports)
         self._status.put(self.last_status)
         self._since, self._reports = state.frame + 1, 0
+
+    def path_if_new(self, state: DroneState, flight: Flight) -> None:
+        """The flight's path, once for each new plan, as of ``state``'s frame, at the
+        altitude it is headed for."""
+        planned = flight.planned()
+        if planned is None or planned[0] == self._path_version:
+            return
+        self._path_version, points = planned
+        self._paths.put(PlannedPath(self.drone_id, state.frame, state.sim_time,
+                                    flight.assignment, max(0.0, float(flight.target[2])),
+                                    np.asarray(points, "<f4").tobytes()))
 
     def status_again(self) -> None:
         """The last status once more (to a coordinator just back, which may have missed it)."""

@@ -56,6 +56,10 @@ class Keys:
         """A person this drone saw, in the world frame (agent -> coordinator)."""
         return f"{self.prefix}/drone/{drone_id}/person"
 
+    def drone_path(self, drone_id: str) -> str:
+        """The path an agent follows (``PlannedPath``), for the viewers."""
+        return f"{self.prefix}/drone/{drone_id}/path"
+
     def drone_task(self, drone_id: str) -> str:
         return f"{self.prefix}/drone/{drone_id}/task"
 

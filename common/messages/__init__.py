@@ -39,6 +39,7 @@ from common.messages.map import (
     ObstacleReport,
 )
 from common.messages.mission import (
+    MAX_PATH_POINTS,
     MAX_WAYPOINTS,
     AgentMode,
     AgentStatus,
@@ -48,6 +49,7 @@ from common.messages.mission import (
     MissionPhase,
     MissionStatus,
     PersonReport,
+    PlannedPath,
     Task,
     TaskKind,
     WorldEvent,
@@ -60,6 +62,7 @@ __all__ = [
     "COORDINATOR",
     "CRUISE_WAIT",
     "MAX_FRAME",
+    "MAX_PATH_POINTS",
     "MAX_RPM",
     "MAX_SIM_TIME",
     "MAX_WAYPOINTS",
@@ -80,6 +83,7 @@ __all__ = [
     "ObstacleReport",
     "PersonReport",
     "PersonSighting",
+    "PlannedPath",
     "Quat",
     "RotorCommand",
     "Rpm4",

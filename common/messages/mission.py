@@ -3,6 +3,7 @@ reports, and the events the world and the coordinator announce."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from enum import StrEnum
 from typing import ClassVar
@@ -12,6 +13,7 @@ import numpy as np
 from common.keys import valid_name
 from common.messages.fields import (
     COORDINATOR,
+    MAX_FRAME,
     WORLD,
     Vec3,
     array_of,
@@ -205,6 +207,44 @@ class MissionStatus:
     @property
     def cell_array(self) -> np.ndarray:
         return array_of(self.cell_states, "u1", "cell_states")
+
+
+MAX_PATH_POINTS = 10_000
+
+
+@dataclass(frozen=True, slots=True)
+class PlannedPath:
+    """The path drone ``sender``'s agent follows from now on, as accepted at frame ``frame``
+    (sim time [s]) for its assignment ``assignment``: vertices (x, y float32 pairs [m; world],
+    in ``points``, about 1 m apart) at altitude ``altitude`` [m]. Sent once per plan, for the
+    viewers; nobody flies by it."""
+
+    SCHEMA: ClassVar[int] = 1
+    KEY_ID_FIELD: ClassVar[str] = "sender"
+
+    sender: str
+    frame: int
+    sim_time: float
+    assignment: int
+    altitude: float
+    points: bytes
+
+    @property
+    def point_array(self) -> np.ndarray:
+        return array_of(self.points, "<f4", "points", width=2)
+
+    def check(self) -> None:
+        check_name(self.sender, "sender")
+        check_frame(self.frame)
+        check_time(self.sim_time)
+        if not 0 <= self.assignment <= MAX_FRAME:
+            raise ValueError(f"assignment {self.assignment} outside [0, {MAX_FRAME}]")
+        if not (math.isfinite(self.altitude) and 0 <= self.altitude <= 1000):
+            raise ValueError(f"altitude {self.altitude} outside [0, 1000] m")
+        points = self.point_array
+        check_finite(points, "points")
+        if len(points) > MAX_PATH_POINTS:
+            raise ValueError(f"{len(points)} points, more than {MAX_PATH_POINTS}")
 
 
 @dataclass(frozen=True, slots=True)

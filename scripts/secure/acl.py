@@ -44,6 +44,7 @@ def grants(keys: Keys, drones: Sequence[str]) -> dict[str, Grant]:
     # when a rule includes its whole expression)
     shown = (keys.mission_status, keys.mission_event, keys.all_drones("status"),
              keys.all_drones("state"), keys.map_update, keys.world_event)
+    drawn = (*shown, keys.all_drones("path"))  # the 3D view draws the planned paths too
     out = {
         WORLD: Grant(
             puts=(*per["state"], *per["scan"], *per["sighting"], keys.traffic,
@@ -62,12 +63,12 @@ def grants(keys: Keys, drones: Sequence[str]) -> dict[str, Grant]:
             serves=(keys.map_snapshot,)),
         RECORDER: Grant(reads=(keys.everything,), token=keys.alive(RECORDER, RECORDER)),
         DASHBOARD: Grant(reads=shown, watches=(keys.all_alive(),), asks=(keys.map_snapshot,)),
-        FOXGLOVE: Grant(reads=shown, asks=(keys.map_snapshot,)),
+        FOXGLOVE: Grant(reads=drawn, asks=(keys.map_snapshot,)),
     }
     for d in drones:
         out[d] = Grant(
             puts=tuple(f"{keys.prefix}/drone/{d}/{t}" for t in ("cmd", "obstacles", "person",
-                                                             "status")) + (keys.beat(d),),
+                                                             "status", "path")) + (keys.beat(d),),
             reads=(*(f"{keys.prefix}/drone/{d}/{t}" for t in ("state", "scan", "sighting",
                                                              "task")),
                    keys.traffic, keys.map_update, keys.mission_tick, keys.mission_status,

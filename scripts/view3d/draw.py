@@ -139,6 +139,9 @@ def drone(drone_id: str, view: DroneView) -> SceneEntity:
                           text=f"{drone_id} {view.mode}")
     trail = list(view.trail)
     lines = []
+    if view.path is not None and view.mode not in QUIET_MODES and len(view.path.points):
+        lines.append(path_line(view.path.point_array, view.path.altitude,
+                               color(ROLE_RGB[view.role], 0.35), 0.03))
     if len(trail) >= 2:
         n = len(trail)
         lines.append(LinePrimitive(
@@ -180,14 +183,26 @@ def persons(found: dict[int, Person], sim_s: float) -> SceneUpdate:
     return SceneUpdate(entities=[entity("persons", sim_s, spheres=spheres, texts=texts)])
 
 
+def path_line(points: np.ndarray, altitude: float, shade: Color, thickness: float
+              ) -> LinePrimitive:
+    """A planned path (rows x, y [m; world]) as a line at ``altitude`` [m]."""
+    return LinePrimitive(type=LinePrimitiveLineType.LineStrip, pose=at(0, 0, 0),
+                         thickness=thickness, color=shade,
+                         points=[pt(x, y, altitude) for x, y in np.asarray(points, float)])
+
+
 def rescues(flights: Iterable[Rescue], sim_s: float) -> SceneUpdate:
     """Each rescue flight: the dispatch (a dashed line from where the drone was to the
-    person) and the path flown since."""
+    person), the path its agent planned (the newest plan while it flew it) and the path
+    flown."""
     lines = []
     for r in flights:
         lines.append(LinePrimitive(type=LinePrimitiveLineType.LineList, pose=at(0, 0, 0),
                                    thickness=0.04, points=dashes(r.start, r.goal),
                                    color=color(ROLE_RGB["rescue"], 0.6)))
+        if r.planned is not None and len(r.planned.points):
+            lines.append(path_line(r.planned.point_array, r.planned.altitude,
+                                   color((1.0, 0.85, 0.4), 0.9), 0.06))
         if len(r.flown) >= 2:
             lines.append(LinePrimitive(type=LinePrimitiveLineType.LineStrip, pose=at(0, 0, 0),
                                        thickness=0.08,

@@ -77,7 +77,7 @@ class Publisher:
         self._cells: bytes = b""
         self._events_done = 0
         self._persons: list[tuple[int, str]] = []
-        self._rescues = (0, 0)  # flights dispatched, flights done, as last drawn
+        self._rescues = (0, 0, 0)  # flights dispatched and done, their plans, as last drawn
 
     def _due(self, what: str, now: float, every_s: float) -> bool:
         """Whether ``what`` is due at sim time ``now``: once in each ``every_s`` of the sim
@@ -127,7 +127,8 @@ class Publisher:
         if persons != self._persons:
             self._persons = persons
             self._scene("/scene/persons", draw.persons(scene.persons, now), now)
-        flights = (len(scene.rescues), sum(r.done for r in scene.rescues))
+        flights = (len(scene.rescues), sum(r.done for r in scene.rescues),
+                   sum(r.planned.frame for r in scene.rescues if r.planned is not None))
         if flights != self._rescues or (flights[1] < flights[0]
                                         and self._due("rescue", now, RESCUE_EVERY_S)):
             self._rescues = flights

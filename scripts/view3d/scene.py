@@ -22,6 +22,7 @@ from common.messages import (
     MissionEvent,
     MissionEventKind,
     MissionStatus,
+    PlannedPath,
     WorldEvent,
 )
 from common.replica import MapReplica
@@ -57,6 +58,7 @@ class Rescue:
     goal: tuple[float, float, float]
     flown: list[tuple[float, float, float, float]] = field(default_factory=list)
     done: bool = False
+    planned: PlannedPath | None = None  # the drone's newest plan while it flies this rescue
 
 
 @dataclass
@@ -66,6 +68,7 @@ class DroneView:
     role: str  # "scout" or "rescue"
     state: DroneState | None = None
     status: AgentStatus | None = None
+    path: PlannedPath | None = None  # the newest path its agent planned
     lost: bool = False  # the coordinator declared it lost (until it answers again)
     trail: deque[tuple[float, float, float, float]] = field(
         default_factory=lambda: deque(maxlen=round(TRAIL_S / TRAIL_EVERY_S)))
@@ -109,6 +112,15 @@ class Scene:
                 self.invalid += 1
                 return
             view.status, view.lost = msg, False
+        elif isinstance(msg, PlannedPath):
+            view = self.drones.get(msg.sender)
+            if view is None:
+                self.invalid += 1
+                return
+            view.path = msg
+            for rescue in self.rescues:
+                if rescue.drone_id == msg.sender and not rescue.done:
+                    rescue.planned = msg
         elif isinstance(msg, MapUpdate):
             try:
                 changed = self.map.apply(msg)

@@ -15,6 +15,7 @@ from common.messages import (
     MapUpdate,
     MissionEvent,
     MissionStatus,
+    PlannedPath,
     WorldEvent,
 )
 from coordinator.recording import Recording
@@ -23,8 +24,9 @@ from coordinator.recording import Recording
 def subscriptions(keys: Keys) -> list[tuple[str, type]]:
     """(key expression, message class) of everything the view shows."""
     return [(keys.all_drones("state"), DroneState), (keys.all_drones("status"), AgentStatus),
-            (keys.map_update, MapUpdate), (keys.mission_status, MissionStatus),
-            (keys.mission_event, MissionEvent), (keys.world_event, WorldEvent)]
+            (keys.all_drones("path"), PlannedPath), (keys.map_update, MapUpdate),
+            (keys.mission_status, MissionStatus), (keys.mission_event, MissionEvent),
+            (keys.world_event, WorldEvent)]
 
 
 def recorded(recording: Recording, cfg: MissionConfig) -> Iterator[object]:
@@ -34,7 +36,8 @@ def recorded(recording: Recording, cfg: MissionConfig) -> Iterator[object]:
     for d in cfg.all_drone_ids:
         classes[keys.drone_state(d)] = DroneState
         classes[keys.drone_status(d)] = AgentStatus
-    classes |= dict(subscriptions(keys)[2:])
+        classes[keys.drone_path(d)] = PlannedPath
+    classes |= dict(subscriptions(keys)[3:])
     for m in recording.messages:
         if (cls := classes.get(m.key)) is None:
             continue

@@ -66,7 +66,8 @@ def scenario_file(folder: Path, text: str) -> Path:
 @pytest.mark.parametrize("args, message", [
     (["--set", "forest.trees=-5"], "forest.trees: -5 is outside the allowed range 0..100000"),
     (["--drones", "65"], "drones: 65 is outside the allowed range 1..64"),
-    (["--layout", "mesh"], "--layout: invalid choice: 'mesh' (choose from 'peer', 'router')"),
+    (["--layout", "mesh"],
+     "--layout: invalid choice: 'mesh' (choose from 'peer', 'router', 'secure')"),
     (["--bogus", "3"], "--bogus 3: unknown option or argument"),
     (["--time-limit", "30"], "--time-limit: only with --goto"),
     (["--scenario", "SCENARIO"], "SCENARIO: forest.trees: -5 is outside the allowed range"),

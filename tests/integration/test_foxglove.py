@@ -19,7 +19,7 @@ from mcap_protobuf.decoder import DecoderFactory
 
 from common.codec import decode
 from common.keys import Keys
-from common.messages import DroneState, MissionStatus
+from common.messages import DroneState, MissionStatus, PlannedPath
 from coordinator.recording import read_recording
 from scripts.analysis.mission_log import mission_config
 from scripts.view3d.draw import CELL_RGBA
@@ -151,6 +151,23 @@ def test_foxglove_mcap_holds_the_scene_in_foxglove_schemas(small_run) -> None:
         times = sorted(t for d, t, _ in poses if d == drone)
         assert times[0] - min(states[drone]) <= 1e8 and max(states[drone]) - times[-1] <= 1e8
         assert np.max(np.diff(times)) <= 1e8 + frame_ns + 1  # every 0.1 s of sim time
+
+
+def test_the_rescue_path_shown_is_the_one_the_rescue_drone_planned(small_run, small_view
+                                                                   ) -> None:
+    run_dir, _ = small_run
+    recording = read_recording(run_dir / "recording.mcap")
+    keys = Keys(mission_config(recording).name)
+    plans = [decode(PlannedPath, m.payload) for m in recording.messages
+             if m.key == keys.drone_path("r1")]
+    assert plans, "the rescue drone planned no path"
+    rescue = [m.message for m in small_view.topic("/scene/rescue")]
+    assert rescue
+    strips = [np.array([(p.x, p.y) for p in line.points])  # type 0: a line strip
+              for line in rescue[-1].entities[0].lines if line.type == 0]
+    assert any(len(points) == len(plan.point_array)
+               and np.allclose(points, plan.point_array, atol=1e-6)
+               for points in strips for plan in plans)
 
 
 def test_mission_mp4_animates_the_mission(small_run) -> None:

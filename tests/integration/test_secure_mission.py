@@ -33,6 +33,7 @@ from tests.integration.missions import cells_scanned, finish, launch, wait_for
 
 pytestmark = pytest.mark.slow
 
+LINKED_MS = 30_000  # a client with a valid certificate links, however loaded the machine
 TINY = ("--drones", "2", "--set", "forest.width_m=9", "--set", "forest.height_m=9",
         "--set", "forest.trees=15")
 
@@ -56,8 +57,9 @@ def forgeries(keys: Keys) -> list[tuple[str, bytes]]:
     ]
 
 
-def rogue_config(run_dir: Path, cert: Path | None, key: Path | None, ca: Path) -> zenoh.Config:
-    """A client of the mission's router that gives up after 3 s."""
+def rogue_config(run_dir: Path, cert: Path | None, key: Path | None, ca: Path,
+                 timeout_ms: int = 3000) -> zenoh.Config:
+    """A client of the mission's router that gives up after ``timeout_ms``."""
     pki = json.loads((run_dir / "pki" / "d1.json5").read_text())
     tls = pki["transport"]["link"]["tls"]
     tls["root_ca_certificate"] = str(ca)
@@ -66,7 +68,7 @@ def rogue_config(run_dir: Path, cert: Path | None, key: Path | None, ca: Path) -
             tls.pop(field)
         else:
             tls[field] = str(path)
-    pki["connect"].update(timeout_ms=3000, exit_on_failure=True)
+    pki["connect"].update(timeout_ms=timeout_ms, exit_on_failure=True)
     return zenoh.Config.from_json5(json.dumps(pki))
 
 
@@ -101,12 +103,13 @@ def test_rogues_reach_nobody_and_the_secured_mission_completes(repo_root, tmp_pa
         # a certificate of the mission's CA for no identity of the mission: linked, and
         # every put refused
         mallory = save(tmp_path, "mallory", *issue("mallory", mission, ca_key, ca_cert, now))
-        with zenoh.open(rogue_config(run_dir, mallory.cert, mallory.key, pki / "ca.pem")) as s:
+        with zenoh.open(rogue_config(run_dir, mallory.cert, mallory.key, pki / "ca.pem",
+                                     LINKED_MS)) as s:
             for key_expr, payload in forgeries(keys):
                 s.put(key_expr, payload)
         # 3. agent d1's own certificate: linked, and every forgery refused at the router
         session = zenoh.open(rogue_config(run_dir, pki / "d1.pem", pki / "d1.key",
-                                          pki / "ca.pem"))
+                                          pki / "ca.pem", LINKED_MS))
         try:
             for key_expr, payload in forgeries(keys):
                 session.put(key_expr, payload)

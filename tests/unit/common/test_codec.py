@@ -21,6 +21,7 @@ from common.messages import (
     EventKind,
     MissionPhase,
     MissionStatus,
+    PlannedPath,
     RotorCommand,
     Task,
     TaskKind,
@@ -68,6 +69,10 @@ MESSAGES = {
                 cell_states=st.just(bytes(cells)), drones=st.just(tuple(drones)),
                 drone_cells=st.just(tuple([0] * len(drones))), persons_found=st.just(found),
                 persons_served=st.integers(0, found))))),
+    PlannedPath: st.integers(0, 40).flatmap(lambda n: st.builds(
+        PlannedPath, sender=ids, frame=frames, sim_time=times, assignment=st.integers(0, 2**31),
+        altitude=st.floats(0, 100),
+        points=st.just(np.linspace(0, 30, 2 * n).astype("<f4").tobytes()))),
     WorldEvent: st.builds(WorldEvent, sender=st.just(WORLD), frame=frames, sim_time=times,
                           kind=st.sampled_from([k.value for k in EventKind]), drone_id=ids,
                           detail=st.text(max_size=200)),

@@ -193,3 +193,22 @@ def test_export_of_a_directory_without_a_recording_says_so_and_exits_2(tmp_path,
     assert export_main([str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert err.startswith("export_foxglove: error: ") and "recording.mcap" in err
+
+
+def test_a_rescue_flight_shows_the_path_its_agent_planned(cfg) -> None:
+    from common.messages import PlannedPath
+    scene = Scene(cfg)
+    scene.on_message(drone_state("r1", 9.0, (1.0, 1.0, 2.0)))
+    scene.on_message(event(MissionEventKind.RESCUE_DISPATCHED, 10.0, "r1", 0, (20.0, 21.0, 0.0)))
+    path = np.array([[1.0, 1.0], [10.0, 12.0], [20.0, 21.0]], "<f4")
+    plan = PlannedPath("r1", 480, 10.0, 7, 3.5, path.tobytes())
+    scene.on_message(plan)
+    scene.on_message(PlannedPath("d9", 480, 10.0, 7, 3.5, path.tobytes()))  # no such drone
+    assert scene.invalid == 1
+    assert scene.drones["r1"].path is plan and scene.rescues[0].planned is plan
+    lines = read(draw.rescues(scene.rescues, 10.0)).entities[0].lines
+    planned = [(p.x, p.y, p.z) for p in lines[1].points]
+    np.testing.assert_allclose(planned, [(1, 1, 3.5), (10, 12, 3.5), (20, 21, 3.5)])
+    scene.on_message(agent_status("r1", 10.0, "flying"))
+    body_lines = read(draw.drones(scene)).entities[0].lines  # and beside the drone itself
+    assert len(body_lines[0].points) == 3
