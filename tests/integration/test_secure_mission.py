@@ -1,7 +1,9 @@
 """The secure layout end to end (``scripts/run_swarm.sh --secure``): a router over mutual TLS
 with the mission's access control list, every process its client with a certificate of its
 own. Rogue clients try to join it, and with agent d1's valid certificate try every forgery:
-none is delivered to any process, the mission completes, the router logs the refusals."""
+none is delivered to any process, the mission completes, the router logs the refusals. (A
+certificate of the mission's authority for no identity of it: ``tests/unit/scripts/
+test_secure.py``.)"""
 
 from __future__ import annotations
 
@@ -100,13 +102,6 @@ def test_rogues_reach_nobody_and_the_secured_mission_completes(repo_root, tmp_pa
                 zenoh.open(rogue_config(run_dir, cert, key, pki / "ca.pem")).close()
             except zenoh.ZError as exc:
                 refused[case] = str(exc)
-        # a certificate of the mission's CA for no identity of the mission: linked, and
-        # every put refused
-        mallory = save(tmp_path, "mallory", *issue("mallory", mission, ca_key, ca_cert, now))
-        with zenoh.open(rogue_config(run_dir, mallory.cert, mallory.key, pki / "ca.pem",
-                                     LINKED_MS)) as s:
-            for key_expr, payload in forgeries(keys):
-                s.put(key_expr, payload)
         # 3. agent d1's own certificate: linked, and every forgery refused at the router
         session = zenoh.open(rogue_config(run_dir, pki / "d1.pem", pki / "d1.key",
                                           pki / "ca.pem", LINKED_MS))
@@ -145,7 +140,6 @@ def test_rogues_reach_nobody_and_the_secured_mission_completes(repo_root, tmp_pa
     refusals = (run_dir / "router.log").read_text()
     assert "invalid peer certificate: UnknownIssuer" in refusals  # another CA
     assert "invalid peer certificate: certificate expired" in refusals
-    assert "did not match any configured ACL subject. Default permission `Deny`" in refusals
     for key_expr, _ in forgeries(keys):
         assert re.search(rf"CertCommonName\(d1\)\S* is unauthorized to Put \(ingress\) on "
                          rf"{re.escape(key_expr)}\b", refusals), key_expr

@@ -11,13 +11,14 @@ import time
 import pytest
 import zenoh
 from cryptography import x509
+from cryptography.hazmat.primitives import serialization
 from cryptography.x509.oid import NameOID
 
 from common.bus_layout import free_port
 from common.keys import Keys
 from scripts.secure.acl import DASHBOARD, FOXGLOVE, READ_ONLY, RECORDER, WORLD, grants
 from scripts.secure.acl import access_control as acl_of
-from scripts.secure.pki import mission_pki
+from scripts.secure.pki import issue, mission_pki, save
 from scripts.secure.zenoh_files import client_config, router_config
 
 NOW = dt.datetime(2026, 12, 17, 12, 0, tzinfo=dt.UTC)
@@ -75,7 +76,13 @@ def secured(tmp_path):
     sessions = [router]
 
     def client(name: str) -> zenoh.Session:
-        conf = client_config(pki, pki.clients[name], [endpoint])
+        creds = pki.clients.get(name)
+        if creds is None:  # a name of no identity, with a certificate of the mission's CA
+            ca_key = serialization.load_pem_private_key(pki.ca.key.read_bytes(), None)
+            ca_cert = x509.load_pem_x509_certificate(pki.ca.cert.read_bytes())
+            now = dt.datetime.now(dt.UTC)
+            creds = save(tmp_path, name, *issue(name, "sec", ca_key, ca_cert, now))
+        conf = client_config(pki, creds, [endpoint])
         conf["connect"].update(timeout_ms=5000, exit_on_failure=True)
         s = zenoh.open(zenoh.Config.from_json5(json.dumps(conf)))
         sessions.append(s)
@@ -106,6 +113,20 @@ def test_the_router_delivers_what_the_list_allows_and_nothing_else(secured) -> N
     assert commands == [KEYS.drone_cmd("d1")]
     assert d1_own == [KEYS.drone_state("d1")] and d2_states == [KEYS.drone_state("d2")]
     assert d1_states == [KEYS.drone_state("d1")]  # a wildcard hears only its own keys
+
+
+def test_a_certificate_of_the_mission_s_ca_naming_no_identity_links_and_gets_nothing(
+        secured) -> None:
+    world, mallory = secured("world"), secured("mallory")
+    commands, events = heard(world, KEYS.all_drones("cmd")), heard(world, KEYS.world_event)
+    overheard = heard(mallory, KEYS.everything)
+    time.sleep(1.0)
+    mallory.put(KEYS.drone_cmd("d1"), b"forged")
+    world.put(KEYS.world_event, b"real")
+    time.sleep(1.0)
+    # it can neither send nor hear (its own put it hears in its own session only)
+    assert commands == [] and overheard == [KEYS.drone_cmd("d1")]
+    assert events == [KEYS.world_event]  # while the world is heard as ever
 
 
 def test_the_secure_cli_makes_the_files_and_says_what_each_host_runs(tmp_path, capsys) -> None:
