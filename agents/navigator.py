@@ -79,6 +79,7 @@ class Navigator:
     planning_ms: list[float] = field(default_factory=list)  # thread CPU time of each planned leg
     first_path_m: float | None = None  # length of the first path accepted
     accepted: int = 0  # paths accepted so far (``planned`` changes with each)
+    _planned_path: tuple[int, np.ndarray] | None = None  # ``planned`` of plan ``accepted``
     braking: bool = False  # stop on the path and wait there (``agents.airspace``), until unset
     _grid: BlockedGrid | None = None  # what paths are checked against
     _plan_grid: BlockedGrid | None = None  # what paths are planned on: a little more inflated
@@ -186,12 +187,15 @@ class Navigator:
         self._job, self._replan, self._cut = None, False, True
 
     def planned(self, every: int = 4) -> np.ndarray | None:
-        """The path being followed (rows x, y [m; world]), every ``every``-th of its
-        waypoints and its end; None when it follows none."""
+        """The path being followed as accepted (rows x, y [m; world]), every ``every``-th of
+        its waypoints and its end, made once per plan (it is asked every frame); None when
+        it follows none."""
         f = self._follower
         if f is None or self.state is not NavState.FOLLOWING:
             return None
-        return np.vstack([f.path[:-1:every], f.path[-1:]])
+        if self._planned_path is None or self._planned_path[0] != self.accepted:
+            self._planned_path = (self.accepted, np.vstack([f.path[:-1:every], f.path[-1:]]))
+        return self._planned_path[1]
 
     def ahead(self, xy: np.ndarray, distance: float) -> np.ndarray:
         """The drone's position and the vertices of its path up to ``distance`` [m] along it

@@ -7,6 +7,7 @@ import json
 import os
 import subprocess
 import time
+from collections import Counter
 from collections.abc import Callable
 from pathlib import Path
 
@@ -15,6 +16,16 @@ def launch(repo_root: Path, *args: str) -> subprocess.Popen:
     return subprocess.Popen([str(repo_root / "scripts" / "run_swarm.sh"), *args],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             cwd=repo_root)
+
+
+def sent_per_key(report: dict) -> Counter[str]:
+    """Messages every process of a run sent, per key (the report's mission and wall-clock
+    keys together): what its recording must hold."""
+    sent: Counter[str] = Counter()
+    for bus in (report["bus"], report["timing"]["bus"]):
+        for per_key in bus["sent"].values():
+            sent.update(per_key)
+    return sent
 
 
 def pid_alive(pid: int) -> bool:

@@ -16,6 +16,7 @@ from scripts.analysis.report import write_report
 from scripts.launch import configure, mission_argv, parse_args, stop_recorder
 from scripts.mission import plan_children
 from scripts.secure.setup import secure_files
+from tests.integration.missions import sent_per_key
 from tests.integration.netns import Host, can_make_namespaces, hosts
 from tests.integration.test_secure_mission import TINY
 
@@ -72,10 +73,5 @@ def test_three_hosts_fly_the_secured_mission_as_one(tmp_path, mission) -> None:
     where = {p["id"]: p["argv"][3] for p in processes}  # ip netns exec <namespace> ...
     assert where["world"] == where["router"] != where["coordinator"] != where["d1"]
     assert f"tls/{machines[0].address}:{PORT}" in (run_dir / "pki" / "d1.json5").read_text()
-    sent: dict[str, int] = {}
-    for bus in (report["bus"], report["timing"]["bus"]):
-        for per_key in bus["sent"].values():
-            for k, n in per_key.items():
-                sent[k] = sent.get(k, 0) + n
-    assert dict(read_recording(run_dir / "recording.mcap").counts()) == sent
+    assert read_recording(run_dir / "recording.mcap").counts() == sent_per_key(report)
 

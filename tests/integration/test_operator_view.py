@@ -14,6 +14,7 @@ import pytest
 
 from coordinator.recording import read_recording
 from tests.integration.conftest import SMALL
+from tests.integration.missions import sent_per_key
 from tests.integration.test_run_swarm import launch, pid_alive, wait_for
 
 pytestmark = pytest.mark.slow
@@ -44,10 +45,7 @@ def test_the_recording_holds_every_message_the_processes_sent(small_run) -> None
     recording = read_recording(run_dir / "recording.mcap")
     assert recording.complete
     report = json.loads((run_dir / "report.json").read_text())
-    sent: Counter[str] = Counter()
-    for bus in (report["bus"], report["timing"]["bus"]):  # the mission's keys, wall-clock keys
-        for per_key in bus["sent"].values():
-            sent.update(per_key)
+    sent = sent_per_key(report)
     recorded = recording.counts()
     assert sum(sent.values()) > 10_000
     assert recorded == sent

@@ -31,7 +31,7 @@ from common.messages import (
 )
 from coordinator.recording import read_recording
 from scripts.secure.pki import authority, issue, save
-from tests.integration.missions import cells_scanned, finish, launch, wait_for
+from tests.integration.missions import cells_scanned, finish, launch, sent_per_key, wait_for
 
 pytestmark = pytest.mark.slow
 
@@ -131,12 +131,7 @@ def test_rogues_reach_nobody_and_the_secured_mission_completes(repo_root, tmp_pa
     coord = json.loads((run_dir / "coordinator_results.json").read_text())
     assert coord["degradation"]["invalid_presence"] == 0 and coord["degradation"]["losses"] == []
     # the recorder reads every key of the mission: it got exactly what the processes sent
-    sent: dict[str, int] = {}
-    for bus in (report["bus"], report["timing"]["bus"]):
-        for per_key in bus["sent"].values():
-            for k, n in per_key.items():
-                sent[k] = sent.get(k, 0) + n
-    assert dict(read_recording(run_dir / "recording.mcap").counts()) == sent
+    assert read_recording(run_dir / "recording.mcap").counts() == sent_per_key(report)
     refusals = (run_dir / "router.log").read_text()
     assert "invalid peer certificate: UnknownIssuer" in refusals  # another CA
     assert "invalid peer certificate: certificate expired" in refusals
