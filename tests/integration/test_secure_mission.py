@@ -24,9 +24,9 @@ pytestmark = pytest.mark.slow
 
 TINY = ("--drones", "2", "--set", "forest.width_m=9", "--set", "forest.height_m=9",
         "--set", "forest.trees=15")
-# long enough (20 cells) for the rogues' attempts (about 15 s of wall time) to fall within it
-SECURED = ("--drones", "2", "--set", "forest.width_m=15", "--set", "forest.height_m=12",
-           "--set", "forest.trees=30")
+# long enough (49 cells) for the rogues' attempts (about 15 s of wall time) to fall within it
+SECURED = ("--drones", "2", "--set", "forest.width_m=21", "--set", "forest.height_m=21",
+           "--set", "forest.trees=90")
 
 
 def test_rogues_reach_nobody_and_the_secured_mission_completes(repo_root, tmp_path, mission
