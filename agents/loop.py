@@ -3,7 +3,8 @@ the world's states until its flight or the mission ends, the world is lost, or i
 
 Wall time (the node's clock) only bounds the waits: for the coordinator at the start
 (``sim.startup_timeout_s``), for the world (``flight.world_timeout_s``, with the start-up wait
-on top before the first state) and, once its token vanished, ``common.clock.WORLD_GRACE_S``.
+on top before the first state) and, once its token vanished while the agent is linked to the
+network, ``common.clock.WORLD_GRACE_S`` (``common.clock.world_gone``).
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from typing import TYPE_CHECKING
 from agents.budget import STEP_CPU_S
 from agents.flight import FlightEnd
 from agents.setup import Outcome
-from common.clock import WORLD_GRACE_S
+from common.clock import world_gone
 from common.heartbeat import Heartbeat
 
 if TYPE_CHECKING:
@@ -60,8 +61,9 @@ def _fly(node: AgentNode, stop: threading.Event) -> Outcome:
             log.info("%s: mission %s, mode %s", node.drone_id, node.phase.value,
                      node.flight.mode.value)
             return Outcome.MISSION_OVER
-        gone = node.world_gone_at
-        if gone is not None and node.wall_clock() - gone > WORLD_GRACE_S:
+        node.world_gone_at, gone = world_gone(node.world_gone_at, node.wall_clock(),
+                                              node.world_gone_at is None or node.bus.linked())
+        if gone:
             log.error("%s: the world process is gone (its liveliness token vanished); "
                       "nothing left to fly", node.drone_id)
             return Outcome.WORLD_LOST

@@ -64,7 +64,7 @@ from common.messages import (
 )
 from common.replica import MapReplica
 from common.seeds import planner_rng
-from common.ticks import tick_fault
+from common.ticks import LEAD_FRAMES, tick_fault
 
 __all__ = ["AgentNode", "Outcome", "Presence"]  # (``Outcome``, ``Presence``: agents.setup)
 
@@ -93,6 +93,7 @@ class AgentNode:
         self.final_frame: int | None = None  # a tick's frame with a final phase: fly no further
         self.coordinator_responsive = True  # it ticked or beat in time when last waited for
         self._coordinator_heard = -float("inf")  # wall time of its newest tick or beat
+        self._coordinator_decided = -1  # its beats: it decided the ticks before this frame
         self.world_heard = clock()  # wall time of the world's newest state or beat
         self._answered_wall = clock()  # wall time this agent last answered a frame
         self._overruns = 0  # planning or following steps dropped past their bounds, so far
@@ -266,7 +267,11 @@ class AgentNode:
             if self.heartbeat is not None:
                 self.heartbeat.beat()  # the coordinator hears at once how far we got
             return True
-        if self.wall_clock() - max(since, self._coordinator_heard) < self.cfg.sim.cmd_timeout_s:
+        # a coordinator that decided this frame's tick (its beats say) sent it: lost while a
+        # link was down, it never comes, and its signs of life are none for it
+        heard = since if self._coordinator_decided > frame - LEAD_FRAMES else max(
+            since, self._coordinator_heard)
+        if self.wall_clock() - heard < self.cfg.sim.cmd_timeout_s:
             return True
         self.coordinator_responsive = False
         self.note_nondeterminism(f"the coordinator silent: no tick for frame {frame} and no "
@@ -356,6 +361,7 @@ class AgentNode:
                 self.world_heard = self.wall_clock()
             else:
                 self._coordinator_heard = self.wall_clock()
+                self._coordinator_decided = msg.frame
                 self.coordinator_responsive = True
         elif isinstance(msg, MissionStatus):
             problem = status_problem(msg, self.clock)

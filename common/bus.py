@@ -129,6 +129,11 @@ class Bus:
     def close(self) -> None:
         self.session.close()  # type: ignore[no-untyped-call]  # unannotated in zenoh's stubs
 
+    def linked(self) -> bool:
+        """Whether the session is linked to any router or peer now (not: cut off)."""
+        info = self.session.info
+        return bool(list(info.routers_zid()) or list(info.peers_zid()))
+
     def publisher(self, key: str, *, reliable: bool = True) -> Publisher:
         """A publisher on ``key``; ``reliable`` blocks rather than drops when congested."""
         cc = zenoh.CongestionControl.BLOCK if reliable else zenoh.CongestionControl.DROP

@@ -27,6 +27,7 @@ TOKEN_WITHDRAWN = "token withdrawn"
 SILENT = "silent past the world's bound"
 ABSENT_AFTER_RESTART = "absent after the coordinator's restart"
 BY_TOKEN = (TOKEN_WITHDRAWN, ABSENT_AFTER_RESTART)  # losses its token's return undoes
+AWAITED = (SILENT, TOKEN_WITHDRAWN)  # losses the drone may come back from by itself
 
 
 @dataclass

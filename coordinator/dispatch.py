@@ -65,7 +65,10 @@ class Dispatcher:
         self.scouts = list(cfg.drone_ids)  # as at the start (a scout may become a rescuer)
         self.taken_over: dict[str, str] = {}  # lost rescue drone -> the scout that took over
         self.degradation = Degradation()  # losses, changes of role, invalid tokens
-        self.silent: set[str] = set()  # lost for silence, token still up: may answer again
+        # lost but may answer again: stalled past the world's bound, or its token withdrawn and
+        # not yet given up on (``give_up``: the coordinator waits a wall-clock grace, as a
+        # network cut heals)
+        self.awaited: set[str] = set()
         self.rescue_order: list[int] = []  # person ids in the order they were dispatched
         self.events: list[MissionEvent] = []
         self.phase = MissionPhase.WAITING
@@ -243,6 +246,14 @@ class Dispatcher:
         """The token of ``drone`` is up again (``coordinator.losses.token_back``)."""
         losses.token_back(self, drone, t)
 
+    def give_up(self, drone: str) -> None:
+        """A drone lost may answer again no more (its token stayed away): with every scout
+        lost for good the scan is aborted."""
+        if drone in self.awaited:
+            self.awaited.discard(drone)
+            self._changes += 1
+            self._abort_if_no_scout_left()
+
     def note_invalid_presence(self, total: int) -> None:
         """``total`` liveliness tokens of no identity of the mission were ignored so far."""
         if total != self.degradation.invalid_presence:
@@ -284,11 +295,11 @@ class Dispatcher:
 
     def _abort_if_no_scout_left(self) -> None:
         """Abort the scan when every scout is lost for good: none is up, none stands in as a
-        rescue drone (it scans again after), none lost only for its silence."""
+        rescue drone (it scans again after), none may answer again (``awaited``)."""
         scouts = [tr for d, tr in [*self.tracks.items(), *self.rescuers.items()]
                   if d not in self.cfg.rescuer_ids]
         if self.phase is not MissionPhase.SCANNING or any(
-                not tr.lost or tr.drone_id in self.silent for tr in scouts):
+                not tr.lost or tr.drone_id in self.awaited for tr in scouts):
             return
         self._finish(MissionPhase.ABORTED, "every scout lost, "
                      f"{self.coverage.count(CellStatus.PENDING)} cells left")

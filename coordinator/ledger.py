@@ -132,6 +132,14 @@ class Hearing:
         else:
             ledger.report(msg.frame)
 
+    def left(self, drone: str) -> None:
+        """The token of ``drone`` went: its link dropped (a network cut, or its end), and
+        what it sent meanwhile may never come; its chain starts over after the first status
+        heard, as after a restart, so that no tick waits for it forever."""
+        self.present.discard(drone)
+        if drone in self.ledgers:
+            self.ledgers[drone] = Ledger(None)
+
     def world_event(self, event: WorldEvent) -> None:
         """The world got to ``event``'s frame; it stopped waiting for an agent or took it back."""
         self.world_frame = max(self.world_frame, event.frame)

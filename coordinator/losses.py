@@ -12,10 +12,10 @@ import numpy as np
 
 from common.messages import MissionEventKind, MissionPhase, TaskKind
 from coordinator.degradation import (
+    AWAITED,
     BY_TOKEN,
     RESCUE,
     SCOUT,
-    SILENT,
     TOKEN_WITHDRAWN,
     Loss,
     RoleChange,
@@ -34,19 +34,16 @@ def drone_lost(d: Dispatcher, drone: str, t: float, reason: str = TOKEN_WITHDRAW
     """A drone's agent is gone (``reason``, in words). A scout's cells left are split anew
     among the others; a rescue drone's person waits again and, with no rescue drone left,
     the scout nearest to it stands in (its own cells split among the other scouts). A
-    drone lost for its silence may answer again: with every scout lost the mission waits
-    for one (until the time limit) unless none was merely silent."""
+    drone lost for its silence or its token's absence may answer again (``d.awaited``, until
+    ``d.give_up``): with every scout lost the mission waits for one (until the time limit)
+    unless none may."""
     track = d.track(drone)
     if track is None or d.phase.final:
         return
-    if track.lost:  # a stalled one whose token went too: it will not answer again
-        if reason in BY_TOKEN and drone in d.silent:
-            d.silent.discard(drone)
-            d._changes += 1
-            d._abort_if_no_scout_left()
+    if reason in AWAITED:
+        d.awaited.add(drone)
+    if track.lost:  # a stalled one whose token went too: awaited still, until given up
         return
-    if reason == SILENT:
-        d.silent.add(drone)
     if drone in d.rescuers:
         rescuer_lost(d, drone, t, reason)
         return
@@ -73,7 +70,7 @@ def drone_back(d: Dispatcher, drone: str, t: float) -> None:
     if track is None or not track.lost or d.phase.final:
         return
     track.lost = False
-    d.silent.discard(drone)
+    d.awaited.discard(drone)
     d._changes += 1
     loss = d.degradation.open_loss(drone)
     if loss is not None:

@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from common.bus import Bus
-from common.clock import WALL_CLOCK, WORLD_GRACE_S, Clock
+from common.clock import WALL_CLOCK, Clock, world_gone
 from common.config import MissionConfig
 from common.files import write_json
 from common.heartbeat import Heartbeat, waiting
@@ -66,6 +66,7 @@ PROGRESS_EVERY_S = 5.0  # sim s between progress lines in the log
 FINAL_GRACE_S = 5.0  # wall s the final status is repeated while waiting for the world to stop
 SNAPSHOT_EVERY_S = 5.0  # wall s between snapshots of the journal
 RECOVERY_GRACE_S = 3.0  # wall s after a restart before absent drones count as lost
+REJOIN_GRACE_S = 15.0  # wall s a drone whose token went may take to come back (a cut heals)
 
 Item = tuple[str, str, Any]  # inbox: (what, key or node id, message or presence)
 
@@ -127,6 +128,8 @@ class CoordinatorNode:
         # clock time the world's token vanished; after a restart, until the world's shows up
         self.world_gone_at: float | None = now + RECOVERY_GRACE_S if recover else None
         self._recovered_at = now if recover else None
+        self._token_gone: dict[str, float] = {}  # drone -> clock time its token went
+        self._ended = self.state.dispatcher.phase.final  # a tick of the final phase went out
         # invalid liveliness tokens ignored before a restart (the journal kept their count)
         self._invalid_before = self.state.dispatcher.degradation.invalid_presence
         bus.watch_presence(WORLD, (WORLD,), lambda _id, up: put(("world", _id, up)))
@@ -182,9 +185,12 @@ class CoordinatorNode:
         self.state.dispatcher.note_invalid_presence(self._invalid_before
                                                     + self.bus.invalid_presence)
         self._count_the_absent()
-        while not self.state.dispatcher.phase.final and self.ready(self.next_tick):
+        self._give_up_on_the_gone()
+        # an end decided between ticks (the drones given up on) goes out in the next tick
+        while not self._ended and self.ready(self.next_tick):
             self.decide(self.next_tick)
             self.next_tick += 1
+            self._ended = self.state.dispatcher.phase.final
         if self.world_stopped:
             self.publish_update()
         self._snapshots.answer(lambda _params: self.state.map.snapshot())
@@ -206,6 +212,17 @@ class CoordinatorNode:
             for drone in sorted(set(self.cfg.all_drone_ids) - self.present):
                 log.warning("agent %s did not come back while the coordinator was gone", drone)
                 d.drone_lost(drone, self.state.sim_time, ABSENT_AFTER_RESTART)
+
+    def _give_up_on_the_gone(self) -> None:
+        """A drone whose token stayed away ``REJOIN_GRACE_S`` will not come back: given up on
+        (with every scout given up on, the scan is aborted)."""
+        now = self.clock()
+        for drone, since in list(self._token_gone.items()):
+            if now - since > REJOIN_GRACE_S:
+                del self._token_gone[drone]
+                log.warning("agent %s did not come back in %g s: given up on", drone,
+                            REJOIN_GRACE_S)
+                self.state.dispatcher.give_up(drone)
 
     def ready(self, tick: int) -> bool:
         """Whether tick ``tick`` can be decided: every awaited agent's reports and statuses of
@@ -300,10 +317,12 @@ class CoordinatorNode:
         d = self.state.dispatcher
         if up:
             self.present.add(drone)
+            self._token_gone.pop(drone, None)
             if d.phase is not MissionPhase.WAITING:
                 d.token_back(drone, self.state.sim_time)
             return
-        self.present.discard(drone)
+        self.hearing.left(drone)
+        self._token_gone.setdefault(drone, self.clock())
         if self.dispatch and d.phase is not MissionPhase.WAITING:
             log.warning("agent %s is gone (liveliness token withdrawn)", drone)
             if not d.phase.final:
@@ -373,8 +392,10 @@ class CoordinatorNode:
         while not stop.is_set() and not self.world_stopped:
             self.step()
             heartbeat.progress(decided_at(self.next_tick))
-            now, gone = self.clock(), self.world_gone_at
-            if gone is not None and now - gone > WORLD_GRACE_S:
+            now = self.clock()
+            self.world_gone_at, gone = world_gone(
+                self.world_gone_at, now, self.world_gone_at is None or self.bus.linked())
+            if gone:
                 lost = True
                 why = (f"the world process is gone (its liveliness token vanished at "
                        f"{self.state.sim_time:.1f} s sim)")

@@ -45,7 +45,7 @@ from common.messages import (
     Tick,
     WorldEvent,
 )
-from common.ticks import tick_fault, tick_of
+from common.ticks import LEAD_FRAMES, tick_fault, tick_of
 from world.checks import (
     claim_fault,
     command_fault,
@@ -127,8 +127,14 @@ class WorldNode:
         """Apply one inbox item; return the drone id when it brought this frame's command."""
         if item[0] == "alive":
             _, node, present = item
-            if node in self.links:
-                self.links[node].present = present
+            link = self.links.get(node)
+            if link is not None:
+                if present and not link.present and link.responsive and self.frame > 0:
+                    # back after its link dropped: what went either way meanwhile may be
+                    # lost, so it is not waited for until it answers again
+                    link.responsive = False
+                    log.info("agent %s is back: not waited for until it answers", node)
+                link.present = present
                 if not present:
                     log.info("agent %s left", node)
             return None
@@ -181,9 +187,19 @@ class WorldNode:
         if beat.sender != Keys.last_chunk(key):
             self.bus.reject("beat", key, f"sender {beat.sender!r} does not match the key")
         elif beat.sender == COORDINATOR:
-            self.coordinator.heard = self.clock()
+            if not self._tick_lost(beat.frame):
+                self.coordinator.heard = self.clock()
         elif beat.sender in self.links:
-            self.links[beat.sender].heard = self.clock()
+            link = self.links[beat.sender]
+            if beat.frame < self.frame or link.fresh:  # else: its command of it was lost
+                link.heard = self.clock()
+
+    def _tick_lost(self, decided: int) -> bool:
+        """Whether the coordinator, having decided the ticks before frame ``decided``, has
+        published this frame's tick that never came (lost while a link was down): its beats
+        are then no sign of life for it."""
+        return (tick_of(self.frame) is not None and self.frame not in self.coordinator.ticks
+                and decided > self.frame - LEAD_FRAMES)
 
     def _on_tick(self, tick: Tick) -> None:
         c = self.coordinator

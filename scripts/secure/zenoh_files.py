@@ -11,13 +11,20 @@ from typing import Any
 from scripts.secure.pki import Credentials, Pki
 
 RETRY = {"period_init_ms": 100, "period_max_ms": 1000, "period_increase_factor": 2}
-LEASE_MS = 3000  # a peer that stops answering is dropped after this (Zenoh's default: 10 s)
+# a node that stops answering is dropped after the lease (Zenoh's default: 10 s), keep-alives
+# every lease / KEEP_ALIVE; set on every node, the router too, so that a cut is seen within
+# the lease on both sides of it. 1 s proved too short on a loaded 2-core machine: a 0.1 s cut
+# dropped the links in 2 of 3 runs (TCP's back-off in sending again what the cut held up,
+# behind a backlog), at 2 s in none of 4 (BENCHMARKS.md, "Across hosts")
+LEASE_MS = 2000
+KEEP_ALIVE = 4
+LINK_TX = {"lease": LEASE_MS, "keep_alive": KEEP_ALIVE}
 
 
 def router_config(pki: Pki, listen: list[str], acl: dict[str, Any]) -> dict[str, Any]:
     return {"mode": "router", "listen": {"endpoints": listen},
             "scouting": {"multicast": {"enabled": False}},
-            "transport": {"link": {"tx": {"lease": LEASE_MS},
+            "transport": {"link": {"tx": LINK_TX,
                                    "tls": {"listen_certificate": str(pki.router.cert),
                                            "listen_private_key": str(pki.router.key),
                                            "root_ca_certificate": str(pki.ca.cert),
@@ -30,7 +37,7 @@ def client_config(pki: Pki, me: Credentials, connect: list[str]) -> dict[str, An
             "connect": {"endpoints": connect, "timeout_ms": -1, "exit_on_failure": False,
                         "retry": RETRY},
             "scouting": {"multicast": {"enabled": False}},
-            "transport": {"link": {"tx": {"lease": LEASE_MS},
+            "transport": {"link": {"tx": LINK_TX,
                                    "tls": {"root_ca_certificate": str(pki.ca.cert),
                                            "connect_certificate": str(me.cert),
                                            "connect_private_key": str(me.key),

@@ -5,29 +5,42 @@ third), in the secure layout, its certificates made once for the router's addres
 from __future__ import annotations
 
 import json
+import threading
 import time
+from collections.abc import Callable
+from pathlib import Path
 
 import pytest
 
 from common.bus_layout import Layout
 from common.supervisor import Child, Supervisor
+from coordinator.degradation import TOKEN_WITHDRAWN
 from coordinator.recording import read_recording
 from scripts.analysis.report import write_report
 from scripts.launch import configure, mission_argv, parse_args, stop_recorder
 from scripts.mission import plan_children
 from scripts.secure.setup import secure_files
 from tests.integration.missions import sent_per_key
-from tests.integration.netns import Host, can_make_namespaces, hosts
-from tests.integration.test_secure_mission import TINY
+from tests.integration.netns import Host, can_make_namespaces, hosts, ip
+from tests.integration.test_secure_mission import SECURED, TINY
+from tests.integration.test_world_lost import logged_at
 
 pytestmark = pytest.mark.slow
 PORT = 7447
+CUT_S = 3.0  # wall s the agents' host is cut off
+# wall s of a cut the links ride out: TCP sends again what it held up after its back-off
+# (at least 0.2 s); a longer cut trips the world's bound on a silent agent (0.5 s), the world
+# races on without the agents and backs their links up until the lease drops them (measured:
+# a 0.25 s cut on a loaded machine)
+SHORT_CUT_S = 0.1
 WHERE = {"router": 0, "recorder": 0, "world": 0, "coordinator": 1, "agent": 2}
 
 
-def fly(machines: list[Host], tmp_path, mission: str) -> dict:
-    """The tiny mission across ``machines``; its report."""
-    args = parse_args([*TINY, "--mission", mission, "--run-dir", str(tmp_path / "run"),
+def fly(machines: list[Host], tmp_path, mission: str, flags: tuple[str, ...] = TINY,
+        during: Callable[[Path], None] | None = None) -> dict:
+    """The mission of ``flags`` across ``machines``, ``during`` run (given the run directory)
+    on a thread while it flies; its report."""
+    args = parse_args([*flags, "--mission", mission, "--run-dir", str(tmp_path / "run"),
                        "--secure", "--no-dashboard"])
     configured = configure(args)
     assert not isinstance(configured, int)
@@ -39,9 +52,12 @@ def fly(machines: list[Host], tmp_path, mission: str) -> dict:
                 for c in plan_children(cfg, mission_argv(args), None, Layout.SECURE, PORT,
                                        run_dir=run_dir, zenoh_files=files)]
     t0 = time.monotonic()
+    meanwhile = threading.Thread(target=during, args=(run_dir,), daemon=True) if during else None
     try:
         for child in children:
             sup.start(child)
+        if meanwhile is not None:
+            meanwhile.start()
         deadline = time.monotonic() + 300
         while any(c.poll() is None for c in children if c.role in ("world", "coordinator",
                                                                     "agent")):
@@ -53,6 +69,8 @@ def fly(machines: list[Host], tmp_path, mission: str) -> dict:
         codes = {c.name: c.poll() for c in children if c.role != "router"}
     finally:
         sup.stop_all()
+        if meanwhile is not None:
+            meanwhile.join()
     assert all(code == 0 for code in codes.values()), codes
     report = write_report(run_dir, time.monotonic() - t0, who="test")
     assert report is not None
@@ -75,3 +93,72 @@ def test_three_hosts_fly_the_secured_mission_as_one(tmp_path, mission) -> None:
     assert f"tls/{machines[0].address}:{PORT}" in (run_dir / "pki" / "d1.json5").read_text()
     assert read_recording(run_dir / "recording.mcap").counts() == sent_per_key(report)
 
+
+
+def wait_for_line(log: Path, text: str, timeout: float = 120.0) -> None:
+    deadline = time.monotonic() + timeout
+    while not (log.exists() and text in log.read_text(errors="replace")):
+        assert time.monotonic() < deadline, f"{log.name} never said {text!r}"
+        time.sleep(0.05)
+
+
+def cut_off(machines: list[Host], run_dir: Path, seconds: float, cut: list[float]) -> None:
+    """Once the scan is 5 s of sim time in, take the agents' host off the bridge for
+    ``seconds`` of wall time; ``cut`` gets the epoch times it went down and up."""
+    wait_for_line(run_dir / "coordinator.log", "scanning at 5.0 s sim")
+    agents = machines[WHERE["agent"]]
+    ip("link", "set", agents.veth, "down")
+    cut.append(time.time())
+    time.sleep(seconds)
+    ip("link", "set", agents.veth, "up")
+    cut.append(time.time())
+
+
+def test_the_agents_host_cut_off_for_3_s_rejoins_and_the_mission_completes(tmp_path, mission
+                                                                          ) -> None:
+    """Mid-scan the agents' host loses its link for ``CUT_S`` of wall time: the world flies
+    their drones' failsafe, the coordinator counts them lost; once the link is back they
+    rejoin, are given the cells left, and the mission completes."""
+    reason = can_make_namespaces()
+    if reason is not None:
+        pytest.skip(reason)
+    cut: list[float] = []
+    with hosts(3) as machines:
+        report = fly(machines, tmp_path, mission, SECURED,
+                     during=lambda run_dir: cut_off(machines, run_dir, CUT_S, cut))
+    assert len(cut) == 2 and cut[1] - cut[0] >= CUT_S
+    run_dir = tmp_path / "run"
+    seen = {"coordinator": logged_at(run_dir / "coordinator.log", "is gone (liveliness token"),
+            "d1": logged_at(run_dir / "agent-d1.log", "the coordinator is gone")}
+    print("the cut seen after " + ", ".join(f"{who} {at - cut[0]:.2f} s" for who, at in
+                                            seen.items() if at is not None))
+    assert report["outcome"] == "complete", report.get("reason")
+    assert report["coverage"]["area_fraction"] >= 0.99
+    assert report["collisions"] == 0 and report["separation"]["violations"] == 0
+    losses = report["degradation"]["losses"]
+    scouts_lost = {x["drone"] for x in losses if x["role"] == "scout"}
+    assert scouts_lost == {"d1", "d2"}, losses
+    assert all(x["rejoined_at_s"] is not None for x in losses), losses
+    failsafe = {x["drone"] for x in report["degradation"]["failsafes"]}
+    assert {"d1", "d2"} <= failsafe
+    assert report["verdict"].startswith("complete, degraded")
+
+
+def test_a_short_cut_loses_nothing(tmp_path, mission) -> None:
+    """``SHORT_CUT_S`` off the bridge: no link is dropped, so no token goes and no message is
+    lost (TCP sends again what the cut held up). On a loaded machine TCP's back-off may still
+    trip the world's 0.5 s bound on a silent agent: such a drone comes back at once."""
+    reason = can_make_namespaces()
+    if reason is not None:
+        pytest.skip(reason)
+    cut: list[float] = []
+    with hosts(3) as machines:
+        report = fly(machines, tmp_path, mission, TINY,
+                     during=lambda run_dir: cut_off(machines, run_dir, SHORT_CUT_S, cut))
+    assert len(cut) == 2
+    assert report["outcome"] == "complete", report.get("reason")
+    losses = report["degradation"]["losses"]
+    assert not [x for x in losses if x["reason"] == TOKEN_WITHDRAWN], losses
+    assert all(x["rejoined_at_s"] is not None for x in losses), losses
+    run_dir = tmp_path / "run"
+    assert read_recording(run_dir / "recording.mcap").counts() == sent_per_key(report)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import logging
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -48,13 +49,36 @@ def test_how_far_ahead_a_state_may_be_grows_with_the_given_clock(make_bus) -> No
     assert node.state_problem(far) is None
 
 
+def linked(bus) -> None:
+    deadline = time.monotonic() + 5.0
+    while not bus.linked():
+        assert time.monotonic() < deadline, "the sessions never linked"
+        time.sleep(0.01)
+
+
 def test_the_world_gone_ends_the_run_after_the_grace_by_the_given_clock(make_bus, caplog
                                                                        ) -> None:
     node = AgentNode(CFG, make_bus("agent-d1"), "d1", None, clock=Ticks(step=0.3))
+    other = make_bus("coordinator")  # linked to a peer: not cut off, the world is gone
+    linked(node.bus)
     node.inbox.put(Presence(WORLD, False))
     with caplog.at_level(logging.ERROR, logger="agents.loop"):
         assert node.run(threading.Event()) is Outcome.WORLD_LOST
     assert "the world process is gone" in caplog.text
+    del other
+
+
+def test_cut_off_from_every_peer_the_agent_waits_for_the_world_as_for_its_states(
+        make_bus, caplog) -> None:
+    """Alone (a network cut), a world whose token went may come back: the run ends only when
+    no state came for ``flight.world_timeout_s``."""
+    cfg = load_config(None, {"sim.startup_timeout_s": 1.0, "flight.world_timeout_s": 2.0})
+    node = AgentNode(cfg, make_bus("agent-d1"), "d1", None, clock=Ticks(step=0.3))
+    node.inbox.put(Presence(WORLD, False))
+    with caplog.at_level(logging.ERROR, logger="agents.loop"):
+        assert node.run(threading.Event()) is Outcome.WORLD_LOST
+    assert "the world process is gone" not in caplog.text
+    assert "no state from the world" in caplog.text
 
 
 def test_a_frozen_clock_never_runs_out_of_grace(make_bus) -> None:

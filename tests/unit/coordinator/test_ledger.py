@@ -66,3 +66,20 @@ def test_no_tick_is_decided_before_the_world_was_heard_even_with_every_agent_pre
     assert hearing.ready(0) and not hearing.ready(1)  # the agent's chain covers no frame yet
     hearing.ledgers["d1"].status(0, 3, reports=0)
     assert hearing.ready(1)
+
+
+def test_a_chain_broken_while_the_link_was_down_starts_over_once_the_token_went() -> None:
+    """A status lost when an agent's link dropped leaves a gap no status fills: once its
+    token went, the chain starts after the first status heard, and the ticks go on."""
+    hearing = Hearing(("d1",))
+    hearing.present.add("d1")
+    hearing.world_event(WorldEvent(WORLD, 0, 0.0, EventKind.STARTED, "", "1 drone"))
+    hearing.ledgers["d1"].status(0, 3, reports=0)
+    hearing.ledgers["d1"].status(8, 11, reports=0)  # the one of frames 4-7 was lost
+    assert hearing.ready(1) and not hearing.ready(2)
+    hearing.left("d1")
+    assert "d1" not in hearing.present
+    hearing.present.add("d1")  # its token is back
+    hearing.ledgers["d1"].status(12, 15, reports=2)  # the first heard: starts the chain
+    hearing.ledgers["d1"].status(16, 19, reports=0)
+    assert hearing.ready(5) and not hearing.ready(6)

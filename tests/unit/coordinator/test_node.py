@@ -10,7 +10,12 @@ from common.clock import WORLD_GRACE_S
 from common.config import load_config
 from common.keys import AGENT_ROLE
 from common.messages import WORLD, Beat, MissionPhase
-from coordinator.node import RECOVERY_GRACE_S, SNAPSHOT_EVERY_S, CoordinatorNode
+from coordinator.node import (
+    RECOVERY_GRACE_S,
+    REJOIN_GRACE_S,
+    SNAPSHOT_EVERY_S,
+    CoordinatorNode,
+)
 
 
 class ManualClock:
@@ -116,3 +121,32 @@ def test_a_restarted_coordinator_without_a_world_ends_the_mission_aborted(
     assert clock.t - started > RECOVERY_GRACE_S + WORLD_GRACE_S
     assert second.dispatcher.phase is MissionPhase.ABORTED
     assert second.dispatcher.tracks["d1"].lost  # it did not come back either
+
+
+def test_a_scout_whose_token_went_is_awaited_for_the_rejoin_grace_then_given_up_on(
+        make_bus, mission) -> None:
+    """A network cut withdraws the tokens of a host's agents: with every scout gone the scan
+    waits ``REJOIN_GRACE_S`` of its clock for one to come back; then it is aborted."""
+    clock = ManualClock()
+    node = CoordinatorNode(config(mission), make_bus("coordinator"), clock=clock)
+    agent = make_bus("agent")
+    token = agent.declare_token(AGENT_ROLE, "d1")
+    hear_the_world(node, make_bus)
+    assert step_until(node, lambda: node.dispatcher.phase is MissionPhase.SCANNING)
+    d = node.dispatcher
+    token.undeclare()
+    assert step_until(node, lambda: d.tracks["d1"].lost)
+    clock.t += REJOIN_GRACE_S - 1.0
+    node.step(0.0)
+    assert d.phase is MissionPhase.SCANNING and d.awaited == {"d1"}
+    token = agent.declare_token(AGENT_ROLE, "d1")  # the cut heals
+    assert step_until(node, lambda: not d.tracks["d1"].lost)
+    clock.t += 2 * REJOIN_GRACE_S
+    node.step(0.0)
+    assert d.phase is MissionPhase.SCANNING  # back in time: nothing given up
+    token.undeclare()
+    assert step_until(node, lambda: d.tracks["d1"].lost)
+    clock.t += REJOIN_GRACE_S + 0.1
+    node.step(0.0)
+    assert d.phase is MissionPhase.ABORTED and d.detail.startswith("every scout lost")
+    assert d.awaited == set()

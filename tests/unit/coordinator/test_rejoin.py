@@ -245,7 +245,7 @@ def test_the_version_moves_exactly_when_the_degradation_record_does() -> None:
     step("its token back: the world has yet to hear it", lambda: d.token_back("d1", 8.0))
     step("the world hears it", lambda: d.drone_back("d1", 8.5))
     assert not any(tr.lost for tr in [*d.tracks.values(), *d.rescuers.values()])
-    assert d.silent == set()
+    assert d.awaited == set()
 
 
 def test_a_scout_whose_cells_all_went_elsewhere_in_a_resplit_goes_home() -> None:
@@ -268,21 +268,27 @@ def test_with_every_scout_stalled_the_scan_waits_for_one_to_answer_again() -> No
     d.drone_lost("d1", 3.0, SILENT)
     d.drone_lost("d2", 3.0, SILENT)
     d.drone_lost("d3", 3.0, SILENT)
-    assert d.phase is MissionPhase.SCANNING and d.silent == {"d1", "d2", "d3"}
+    assert d.phase is MissionPhase.SCANNING and d.awaited == {"d1", "d2", "d3"}
     d.take_outbox()
     d.drone_back("d2", 5.0)
     (back,) = d.take_outbox()
     assert back.drone_id == "d2" and sorted(back.cell_array.tolist()) == pending(d)
-    assert d.silent == {"d1", "d3"}
+    assert d.awaited == {"d1", "d3"}
 
 
 def test_the_scan_is_aborted_once_every_scout_is_lost_for_good() -> None:
+    """A token withdrawn may come back (a network cut heals) until the coordinator gives up
+    on it; one absent after a restart does not."""
     d, _ = started()
     d.drone_lost("d1", 3.0, TOKEN_WITHDRAWN)
     d.drone_lost("d2", 3.0, SILENT)
     d.drone_lost("d3", 3.0, ABSENT_AFTER_RESTART)
-    assert d.phase is MissionPhase.SCANNING  # d2 stalled: it may answer again
-    d.drone_lost("d2", 4.0, TOKEN_WITHDRAWN)  # killed while stalled
+    assert d.phase is MissionPhase.SCANNING and d.awaited == {"d1", "d2"}
+    d.drone_lost("d2", 4.0, TOKEN_WITHDRAWN)  # stalled, then its token went
+    d.give_up("d1")
+    d.give_up("d3")  # never awaited: nothing changes
+    assert d.phase is MissionPhase.SCANNING  # d2 may yet come back
+    d.give_up("d2")
     assert d.phase is MissionPhase.ABORTED and d.detail == "every scout lost, 25 cells left"
     assert [x.reason for x in d.degradation.losses] == [TOKEN_WITHDRAWN, SILENT,
                                                         ABSENT_AFTER_RESTART]
