@@ -48,6 +48,7 @@ from common.process import (
 )
 from common.supervisor import GRACE_S, Child, Supervisor, tail
 from scripts.mission import (
+    MISSION_ROLES,
     TARGET_SPACING_M,
     VIEWER_ROLES,
     LauncherRecord,
@@ -60,6 +61,7 @@ from world.forest import mission_forest
 ROOT = Path(__file__).resolve().parent.parent
 PRELOAD_AFTER_S = 60.0  # wall s after the start: import the analysis even if the world is slow
 RECORDER_DRAIN_S = 30.0  # wall s the recorder has, once stopped, to write what it holds
+LINGER_S = 5.0  # wall s a router or recorder of --only outlasts this host's mission processes
 FOXGLOVE_PORT = 8765  # the live view's WebSocket port when --foxglove names none
 NAME = "run_swarm"  # every refusal is one line "run_swarm: error: ..." and exit status 2
 EXIT_STATUS = f"""\
@@ -102,6 +104,15 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                         const=Layout.SECURE.value,
                         help="the same as --layout secure: a router over mutual TLS with access "
                              "control, a certificate per process in RUN_DIR/pki (see README)")
+    parser.add_argument("--only", type=roles, default=None, metavar="ROLE[,ROLE...]",
+                        help="start only these of the mission's processes on this host ("
+                             f"{', '.join(ROLES)}), with --pki: one command per host of a "
+                             "swarm over several (see README, \"Across hosts\"; default: "
+                             "every process)")
+    parser.add_argument("--pki", type=Path, default=None, metavar="DIR",
+                        help="the secure layout with the certificates and Zenoh files of DIR, "
+                             "made once for every host by `python -m scripts.secure` "
+                             "(default: made in RUN_DIR/pki for this host alone)")
     parser.add_argument("--gui", action="store_true",
                         help="open PyBullet's 3D window (needs a display; default: none)")
     parser.add_argument("--run-dir", type=Path, default=None, metavar="DIR",
@@ -118,6 +129,30 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                         help="no live terminal view; plain progress lines only (default: the "
                              "dashboard)")
     return parser.parse_args(argv)
+
+
+ROLES = ("router", "recorder", "world", "coordinator", "agents", "foxglove", "dashboard")
+
+
+def roles(text: str) -> frozenset[str]:
+    """``--only``'s roles: a comma-separated subset of ``ROLES`` (``agents``: every agent)."""
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    bad = [n for n in names if n not in ROLES]
+    if bad or not names:
+        raise argparse.ArgumentTypeError(f"expected roles out of {', '.join(ROLES)}, got "
+                                         f"{text!r}")
+    return frozenset("agent" if n == "agents" else n for n in names)
+
+
+def pki_files(directory: Path, identities: list[str]) -> dict[str, Path] | str:
+    """The Zenoh file of each identity in ``directory`` (``python -m scripts.secure``'s),
+    or why it cannot serve."""
+    files = {name: directory / f"{name}.json5" for name in identities}
+    missing = [name for name, path in files.items() if not path.is_file()]
+    if missing:
+        return (f"--pki {directory}: no Zenoh file for {', '.join(missing)} (make the "
+                "directory with `python -m scripts.secure` for this mission)")
+    return files
 
 
 def refuse(message: str) -> int:
@@ -144,6 +179,9 @@ def mission_argv(args: argparse.Namespace) -> list[str]:
 def configure(args: argparse.Namespace) -> tuple[MissionConfig, Path] | int:
     """The mission's configuration and its run directory, made and holding ``mission.json``;
     ``EXIT_USAGE``, said on standard error, for a bad option or value."""
+    if args.only is not None and args.pki is None:
+        return refuse("--only: only with --pki (a swarm over several hosts meets at its "
+                      "router; `python -m scripts.secure` makes the directory)")
     if args.time_limit is not None and args.goto is None:
         return refuse("--time-limit: only with --goto (the scan's limit is "
                       "coverage.time_limit_s: --set coverage.time_limit_s=SECONDS)")
@@ -232,12 +270,22 @@ def run(args: argparse.Namespace, cfg: MissionConfig, sup: Supervisor) -> int:
     try:
         layout, port = Layout(args.layout), free_port()
         files = None
-        if layout is Layout.SECURE:
+        if args.pki is not None:
+            layout = Layout.SECURE
+            identities = ["router", "recorder", "world", "coordinator",
+                          *cfg.all_drone_ids, "dashboard", "foxglove"]
+            found = pki_files(args.pki, identities)
+            if isinstance(found, str):
+                return refuse(found)
+            files = found
+        elif layout is Layout.SECURE:
             from scripts.secure.setup import PKI_DIR, secure_files
             files = secure_files(sup.run_dir / PKI_DIR, cfg, LOOPBACK, port)
         children = plan_children(cfg, mission_argv(args), args.goto, layout, port, args.gui,
                                  sup.run_dir, dashboard=not args.no_dashboard,
                                  foxglove_port=args.foxglove, zenoh_files=files)
+        if args.only is not None:
+            children = [c for c in children if c.role in args.only]
         for child in children:
             sup.start(child)
             if child.role == "recorder" and not sup.wait_ready(child, RECORDER_READY):
@@ -247,8 +295,18 @@ def run(args: argparse.Namespace, cfg: MissionConfig, sup: Supervisor) -> int:
         print("launcher: started " + ", ".join(f"{c.name} ({c.proc.pid})" for c in children
                                                if c.proc), flush=True)
         record = LauncherRecord(sup.run_dir)  # launcher.json: what the launcher had to do
+        if not any(c.role in MISSION_ROLES for c in children):  # e.g. the router's host
+            print("launcher: no mission process on this host: serving until interrupted",
+                  flush=True)
+            signal.pause()
         code = (watch(children) if args.goto
                 else watch_mission(sup, children, echo=args.no_dashboard, record=record))
+        if args.only is not None and any(c.role in ("router", "recorder") for c in children):
+            # the other hosts' processes end about when this one's do: the router carries,
+            # the recorder records, what they send last
+            print(f"launcher: this host's mission processes are done; the router and the "
+                  f"recorder stay {LINGER_S:g} s for the other hosts'", flush=True)
+            time.sleep(LINGER_S)
         for child in children:
             if child.role in VIEWER_ROLES:
                 sup.stop(child, GRACE_S)  # it ends by itself once it saw the end
@@ -293,6 +351,11 @@ def main(argv: list[str] | None = None) -> int:
         write_aborted_report(run_dir, sup.failure, time.monotonic() - wall0)
     if code != EXIT_OK:
         return code
+    if args.only is not None:  # a part of the mission: its report needs every host's part
+        print(f"launcher: this host's part of the mission is over; gather every host's run "
+              f"directory into one and write the report there: python -m scripts.gather_runs "
+              f"OUT {run_dir} ...", flush=True)
+        return EXIT_OK
     report = write_report(run_dir, time.monotonic() - wall0)
     if report is not None and not args.no_figures:
         write_figures_and_summary(run_dir, report)

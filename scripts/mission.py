@@ -213,10 +213,13 @@ def _watch_mission(sup: Supervisor, children: list[Child], echo: bool, voice: Vo
     watched = [c for c in children if c.role not in VIEWER_ROLES]
     viewers = [c for c in children if c.role in VIEWER_ROLES]
     ended: float | None = None  # when the world and the coordinator had both exited
+    # (on a host of a swarm over several without them, the agents end by themselves)
+    leads = any(c.role in ("world", "coordinator") for c in children)
     restarts = 0
     while any(c.role in MISSION_ROLES for c in watched):
         progress.poll()
-        if ended is None and not any(c.role in ("world", "coordinator") for c in watched):
+        if leads and ended is None and not any(c.role in ("world", "coordinator")
+                                               for c in watched):
             ended = time.monotonic()
         if ended is not None and time.monotonic() - ended > GRACE_S:
             late = [c for c in watched if c.role == "agent"]

@@ -1,10 +1,13 @@
 """The swarm on three hosts: Linux network namespaces on one bridge, no route out of them
-(router, world and recorder on the first, the coordinator on the second, the agents on the
-third), in the secure layout, its certificates made once for the router's address."""
+(the router and the world on the first, the coordinator and the recorder on the second, the
+agents on the third), each started by its own launcher as a person would on real machines,
+in the secure layout, its certificates made once for the router's address."""
 
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -12,14 +15,8 @@ from pathlib import Path
 
 import pytest
 
-from common.bus_layout import Layout
-from common.supervisor import Child, Supervisor
 from coordinator.degradation import TOKEN_WITHDRAWN
 from coordinator.recording import read_recording
-from scripts.analysis.report import write_report
-from scripts.launch import configure, mission_argv, parse_args, stop_recorder
-from scripts.mission import plan_children
-from scripts.secure.setup import secure_files
 from tests.integration.missions import sent_per_key
 from tests.integration.netns import Host, can_make_namespaces, hosts, ip
 from tests.integration.test_secure_mission import SECURED, TINY
@@ -33,66 +30,68 @@ CUT_S = 3.0  # wall s the agents' host is cut off
 # races on without the agents and backs their links up until the lease drops them (measured:
 # a 0.25 s cut on a loaded machine)
 SHORT_CUT_S = 0.1
-WHERE = {"router": 0, "recorder": 0, "world": 0, "coordinator": 1, "agent": 2}
+# what each host runs, the command a person types there: ``run_swarm.sh --only ROLES``
+ONLY = ("router,world", "coordinator,recorder", "agents")
+AGENTS = 2  # the host of the agents
 
 
-def fly(machines: list[Host], tmp_path, mission: str, flags: tuple[str, ...] = TINY,
-        during: Callable[[Path], None] | None = None) -> dict:
-    """The mission of ``flags`` across ``machines``, ``during`` run (given the run directory)
-    on a thread while it flies; its report."""
-    args = parse_args([*flags, "--mission", mission, "--run-dir", str(tmp_path / "run"),
-                       "--secure", "--no-dashboard"])
-    configured = configure(args)
-    assert not isinstance(configured, int)
-    cfg, run_dir = configured
-    router = machines[WHERE["router"]]
-    files = secure_files(run_dir / "pki", cfg, router.address, PORT)
-    sup = Supervisor(run_dir)
-    children = [Child(c.role, c.id, machines[WHERE[c.role]].command(c.argv))
-                for c in plan_children(cfg, mission_argv(args), None, Layout.SECURE, PORT,
-                                       run_dir=run_dir, zenoh_files=files)]
-    t0 = time.monotonic()
-    meanwhile = threading.Thread(target=during, args=(run_dir,), daemon=True) if during else None
+def fly(repo_root: Path, machines: list[Host], tmp_path: Path, mission: str,
+        flags: tuple[str, ...] = TINY, during: Callable[[Path], None] | None = None) -> dict:
+    """The mission of ``flags`` across ``machines``: its certificates made once (``python -m
+    scripts.secure``), one launcher per host (``--only``, ``--pki``), each into a run
+    directory of its own, gathered into ``tmp_path/run`` (``python -m scripts.gather_runs``);
+    ``during`` runs on a thread meanwhile, given the coordinator's run directory. Its report."""
+    py = [sys.executable, "-P", "-m"]
+    mission_flags = ["--mission", mission, *flags]
+    pki = tmp_path / "pki"
+    subprocess.run([*py, "scripts.secure", "--router", f"{machines[0].address}:{PORT}",
+                    "--out", str(pki), *mission_flags], cwd=repo_root, check=True,
+                   capture_output=True, timeout=60)
+    parts = [tmp_path / f"host{i}" for i in range(len(ONLY))]
+    procs = [subprocess.Popen(machine.command([
+        *py, "scripts.launch", "--only", only, "--pki", str(pki), "--run-dir", str(part),
+        *mission_flags, "--no-dashboard", "--no-figures"]), cwd=repo_root,
+        stdout=(tmp_path / f"launcher{i}.out").open("w"), stderr=subprocess.STDOUT)
+        for i, (machine, only, part) in enumerate(zip(machines, ONLY, parts, strict=True))]
+    meanwhile = (threading.Thread(target=during, args=(parts[1],), daemon=True)
+                 if during else None)
     try:
-        for child in children:
-            sup.start(child)
         if meanwhile is not None:
             meanwhile.start()
-        deadline = time.monotonic() + 300
-        while any(c.poll() is None for c in children if c.role in ("world", "coordinator",
-                                                                    "agent")):
-            assert time.monotonic() < deadline, "the mission did not end in 300 s"
-            time.sleep(0.2)
-        for c in children:
-            if c.role == "recorder":
-                stop_recorder(sup, c)
-        codes = {c.name: c.poll() for c in children if c.role != "router"}
+        codes = [proc.wait(300) for proc in procs]
     finally:
-        sup.stop_all()
+        for proc in procs:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
         if meanwhile is not None:
             meanwhile.join()
-    assert all(code == 0 for code in codes.values()), codes
-    report = write_report(run_dir, time.monotonic() - t0, who="test")
-    assert report is not None
-    return report
+    assert codes == [0, 0, 0], [(tmp_path / f"launcher{i}.out").read_text()[-2000:]
+                                for i in range(len(procs))]
+    gathered = subprocess.run([*py, "scripts.gather_runs", str(tmp_path / "run"),
+                               *map(str, parts), "--no-figures"], cwd=repo_root,
+                              capture_output=True, text=True, timeout=120)
+    assert gathered.returncode == 0, gathered.stderr
+    return json.loads((tmp_path / "run" / "report.json").read_text())
 
 
-def test_three_hosts_fly_the_secured_mission_as_one(tmp_path, mission) -> None:
+def test_three_hosts_fly_the_secured_mission_as_one(repo_root, tmp_path, mission) -> None:
     reason = can_make_namespaces()
     if reason is not None:
         pytest.skip(reason)
     with hosts(3) as machines:
-        report = fly(machines, tmp_path, mission)
+        report = fly(repo_root, machines, tmp_path, mission)
     run_dir = tmp_path / "run"
     assert report["outcome"] == "complete" and report["layout"]["layout"] == "secure"
     assert report["coverage"]["area_fraction"] >= 0.99
     assert report["collisions"] == 0 and report["separation"]["violations"] == 0
-    processes = json.loads((run_dir / "processes.json").read_text())
-    where = {p["id"]: p["argv"][3] for p in processes}  # ip netns exec <namespace> ...
-    assert where["world"] == where["router"] != where["coordinator"] != where["d1"]
-    assert f"tls/{machines[0].address}:{PORT}" in (run_dir / "pki" / "d1.json5").read_text()
+    hosts_of: dict[str, set[str]] = {}
+    for p in json.loads((run_dir / "processes.json").read_text()):
+        hosts_of.setdefault(Path(p["host_dir"]).name, set()).add(p["id"])
+    assert hosts_of == {"host0": {"router", "world"}, "host1": {"coordinator", "recorder"},
+                        "host2": {"d1", "d2", "r1"}}
+    assert f"tls/{machines[0].address}:{PORT}" in (tmp_path / "pki" / "d1.json5").read_text()
     assert read_recording(run_dir / "recording.mcap").counts() == sent_per_key(report)
-
 
 
 def wait_for_line(log: Path, text: str, timeout: float = 120.0) -> None:
@@ -106,7 +105,7 @@ def cut_off(machines: list[Host], run_dir: Path, seconds: float, cut: list[float
     """Once the scan is 5 s of sim time in, take the agents' host off the bridge for
     ``seconds`` of wall time; ``cut`` gets the epoch times it went down and up."""
     wait_for_line(run_dir / "coordinator.log", "scanning at 5.0 s sim")
-    agents = machines[WHERE["agent"]]
+    agents = machines[AGENTS]
     ip("link", "set", agents.veth, "down")
     cut.append(time.time())
     time.sleep(seconds)
@@ -114,8 +113,8 @@ def cut_off(machines: list[Host], run_dir: Path, seconds: float, cut: list[float
     cut.append(time.time())
 
 
-def test_the_agents_host_cut_off_for_3_s_rejoins_and_the_mission_completes(tmp_path, mission
-                                                                          ) -> None:
+def test_the_agents_host_cut_off_for_3_s_rejoins_and_the_mission_completes(
+        repo_root, tmp_path, mission) -> None:
     """Mid-scan the agents' host loses its link for ``CUT_S`` of wall time: the world flies
     their drones' failsafe, the coordinator counts them lost; once the link is back they
     rejoin, are given the cells left, and the mission completes."""
@@ -124,7 +123,7 @@ def test_the_agents_host_cut_off_for_3_s_rejoins_and_the_mission_completes(tmp_p
         pytest.skip(reason)
     cut: list[float] = []
     with hosts(3) as machines:
-        report = fly(machines, tmp_path, mission, SECURED,
+        report = fly(repo_root, machines, tmp_path, mission, SECURED,
                      during=lambda run_dir: cut_off(machines, run_dir, CUT_S, cut))
     assert len(cut) == 2 and cut[1] - cut[0] >= CUT_S
     run_dir = tmp_path / "run"
@@ -144,7 +143,7 @@ def test_the_agents_host_cut_off_for_3_s_rejoins_and_the_mission_completes(tmp_p
     assert report["verdict"].startswith("complete, degraded")
 
 
-def test_a_short_cut_loses_nothing(tmp_path, mission) -> None:
+def test_a_short_cut_loses_nothing(repo_root, tmp_path, mission) -> None:
     """``SHORT_CUT_S`` off the bridge: no link is dropped, so no token goes and no message is
     lost (TCP sends again what the cut held up). On a loaded machine TCP's back-off may still
     trip the world's 0.5 s bound on a silent agent: such a drone comes back at once."""
@@ -153,7 +152,7 @@ def test_a_short_cut_loses_nothing(tmp_path, mission) -> None:
         pytest.skip(reason)
     cut: list[float] = []
     with hosts(3) as machines:
-        report = fly(machines, tmp_path, mission, TINY,
+        report = fly(repo_root, machines, tmp_path, mission, TINY,
                      during=lambda run_dir: cut_off(machines, run_dir, SHORT_CUT_S, cut))
     assert len(cut) == 2
     assert report["outcome"] == "complete", report.get("reason")

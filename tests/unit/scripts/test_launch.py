@@ -45,3 +45,20 @@ def test_a_recorder_still_writing_after_its_drain_is_stopped_and_recorded(
     assert [(e["process"], e["what"], e["detail"]) for e in events] == [
         ("recorder", "stopped", "it had not finished writing 0.3 s after the mission")]
     assert events[0]["exit"] == -9  # it ignored SIGTERM: killed
+
+
+def test_only_needs_the_pki_of_a_swarm_over_several_hosts(tmp_path, capsys) -> None:
+    args = scripts.launch.parse_args(["--only", "agents", "--run-dir", str(tmp_path / "a")])
+    assert scripts.launch.configure(args) == 2
+    assert "run_swarm: error: --only: only with --pki" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:
+        scripts.launch.parse_args(["--only", "agents,pilots"])
+    assert exc.value.code == 2
+    assert "expected roles out of router, recorder, world" in capsys.readouterr().err
+
+
+def test_a_pki_directory_without_an_identity_is_refused_naming_it(tmp_path) -> None:
+    (tmp_path / "world.json5").write_text("{}")
+    why = scripts.launch.pki_files(tmp_path, ["world", "d1"])
+    assert isinstance(why, str) and "no Zenoh file for d1" in why
+    assert scripts.launch.pki_files(tmp_path, ["world"]) == {"world": tmp_path / "world.json5"}
