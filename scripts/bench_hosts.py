@@ -1,12 +1,22 @@
-"""What the layouts cost: issue 18's benchmark, the part on one host.
+"""What the layouts and the hosts cost: issue 18's benchmark.
 
-    python -m scripts.bench_hosts [--seed 0] [--runs 3] [--layouts peer secure] [--json FILE]
+    python -m scripts.bench_hosts [--seed 0] [--runs 1] [--json FILE]
+        [--cases peer secure hosts hosts-5ms hosts-20ms hosts-5ms-rt hosts-20ms-rt]
 
-Flies the default mission ``--runs`` times in each layout (``peer``: loopback peers;
-``router``: a plain router; ``secure``: the router over mutual TLS with the mission's access
-control list), alternating (peer, secure, peer, secure, ...), and prints each run's real-time
-factor, wall time and coverage time, then each layout's median real-time factor over the
-peer layout's. Runs on three network namespaces are not part of it yet.
+Flies the default mission once per case and run, in the order given, run after run:
+
+- ``peer``: every process a loopback peer (the default layout);
+- ``secure``: a loopback router over mutual TLS with the mission's access control list;
+- ``hosts``: the secure layout on three Linux network namespaces (router and world; the
+  coordinator and the recorder; the agents), one launcher per host
+  (``scripts.netlab.swarm``; root only);
+- ``hosts-<D>ms``: the same with every link to the router delayed by D ms each way
+  (``scripts.netlab.relay``); ``-rt``: paced to the wall clock (``--realtime 1``) instead of
+  lockstep.
+
+Prints one JSON line per run (real-time factor: sim s over the launchers' wall s, start-up
+included; wall s; coverage time; outcome) and then each case's median real-time factor over
+the peer layout's.
 """
 
 from __future__ import annotations
@@ -17,39 +27,63 @@ import statistics
 import sys
 import tempfile
 import time
+import uuid
 from pathlib import Path
 from typing import Any
 
 from scripts.bench_determinism import ROOT, fly, real_time_factor
+from scripts.netlab.netns import can_make_namespaces, hosts
+from scripts.netlab.swarm import fly as fly_hosts
+
+CASES = ("peer", "secure", "hosts", "hosts-5ms", "hosts-20ms", "hosts-5ms-rt", "hosts-20ms-rt")
+
+
+def run_case(case: str, seed: int, scratch: Path) -> dict[str, Any]:
+    """One flight of ``case``: its row."""
+    t0 = time.monotonic()
+    if not case.startswith("hosts"):
+        _, report = fly(ROOT, seed, scratch, "--layout", case)
+        wall = time.monotonic() - t0
+        rtf = real_time_factor(report)
+    else:
+        parts = case.split("-")
+        delay = next((float(p[:-2]) for p in parts if p.endswith("ms")), None)
+        flags = ["--seed", str(seed), "--mission", f"b{uuid.uuid4().hex[:10]}",
+                 *(["--realtime", "1"] if "rt" in parts else [])]
+        with hosts(3) as machines:
+            report = fly_hosts(ROOT, machines, scratch, flags, delay_ms=delay, timeout_s=1800)
+        wall = time.monotonic() - t0
+        rtf = report["sim_time_s"] / report["launchers_wall_s"]
+    return {"case": case, "rtf": round(rtf, 3), "wall_s": round(wall, 1),
+            "outcome": report.get("outcome"), "coverage_time_s": report.get("coverage_time_s"),
+            "area_fraction": report["coverage"]["area_fraction"],
+            "contacts": report.get("collisions"), "layout": (report.get("layout") or {}).get(
+                "layout"), "losses": len(report["degradation"]["losses"])}
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--runs", type=int, default=3, help="runs per layout (default 3)")
-    parser.add_argument("--layouts", nargs="+", choices=("peer", "router", "secure"),
-                        default=["peer", "secure"])
+    parser.add_argument("--runs", type=int, default=1, help="runs of every case (default 1)")
+    parser.add_argument("--cases", nargs="+", choices=CASES, default=list(CASES))
     parser.add_argument("--json", type=Path, default=None, metavar="FILE")
     args = parser.parse_args(argv)
+    if any(c.startswith("hosts") for c in args.cases) and (why := can_make_namespaces()):
+        print(f"bench_hosts: error: {why}", file=sys.stderr)
+        return 2
     rows: list[dict[str, Any]] = []
     with tempfile.TemporaryDirectory(prefix="bench_hosts_") as scratch:
         for run in range(args.runs):
-            for layout in args.layouts:
-                t0 = time.monotonic()
-                _, report = fly(ROOT, args.seed, Path(scratch) / f"{layout}-{run}",
-                                "--layout", layout)
-                rows.append({"layout": layout, "run": run, "rtf": real_time_factor(report),
-                             "wall_s": round(time.monotonic() - t0, 1),
-                             "outcome": report.get("outcome"),
-                             "coverage_time_s": report.get("coverage_time_s"),
-                             "security": (report.get("layout") or {}).get("layout")})
+            for case in args.cases:
+                rows.append({**run_case(case, args.seed, Path(scratch) / f"{case}-{run}"),
+                             "run": run})
                 print(json.dumps(rows[-1]), flush=True)
-    medians = {layout: statistics.median(r["rtf"] for r in rows if r["layout"] == layout)
-               for layout in args.layouts}
+    medians = {c: statistics.median(r["rtf"] for r in rows if r["case"] == c)
+               for c in args.cases}
     base = medians.get("peer")
-    for layout, rtf in medians.items():
+    for case, rtf in medians.items():
         ratio = f", {rtf / base:.3f} of peer" if base else ""
-        print(f"{layout}: median real-time factor {rtf:.2f}{ratio}")
+        print(f"{case}: median real-time factor {rtf:.2f}{ratio}")
     if args.json is not None:
         args.json.write_text(json.dumps({"runs": rows, "median_rtf": medians}, indent=1) + "\n")
     return 0

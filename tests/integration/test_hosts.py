@@ -6,73 +6,27 @@ in the secure layout, its certificates made once for the router's address."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
-import threading
 import time
-from collections.abc import Callable
 from pathlib import Path
 
 import pytest
 
 from coordinator.degradation import TOKEN_WITHDRAWN
 from coordinator.recording import read_recording
+from scripts.netlab.netns import Host, can_make_namespaces, hosts, ip
+from scripts.netlab.swarm import PORT, fly
 from tests.integration.missions import sent_per_key
-from tests.integration.netns import Host, can_make_namespaces, hosts, ip
 from tests.integration.test_secure_mission import SECURED, TINY
 from tests.integration.test_world_lost import logged_at
 
 pytestmark = pytest.mark.slow
-PORT = 7447
 CUT_S = 3.0  # wall s the agents' host is cut off
 # wall s of a cut the links ride out: TCP sends again what it held up after its back-off
 # (at least 0.2 s); a longer cut trips the world's bound on a silent agent (0.5 s), the world
 # races on without the agents and backs their links up until the lease drops them (measured:
 # a 0.25 s cut on a loaded machine)
 SHORT_CUT_S = 0.1
-# what each host runs, the command a person types there: ``run_swarm.sh --only ROLES``
-ONLY = ("router,world", "coordinator,recorder", "agents")
 AGENTS = 2  # the host of the agents
-
-
-def fly(repo_root: Path, machines: list[Host], tmp_path: Path, mission: str,
-        flags: tuple[str, ...] = TINY, during: Callable[[Path], None] | None = None) -> dict:
-    """The mission of ``flags`` across ``machines``: its certificates made once (``python -m
-    scripts.secure``), one launcher per host (``--only``, ``--pki``), each into a run
-    directory of its own, gathered into ``tmp_path/run`` (``python -m scripts.gather_runs``);
-    ``during`` runs on a thread meanwhile, given the coordinator's run directory. Its report."""
-    py = [sys.executable, "-P", "-m"]
-    mission_flags = ["--mission", mission, *flags]
-    pki = tmp_path / "pki"
-    subprocess.run([*py, "scripts.secure", "--router", f"{machines[0].address}:{PORT}",
-                    "--out", str(pki), *mission_flags], cwd=repo_root, check=True,
-                   capture_output=True, timeout=60)
-    parts = [tmp_path / f"host{i}" for i in range(len(ONLY))]
-    procs = [subprocess.Popen(machine.command([
-        *py, "scripts.launch", "--only", only, "--pki", str(pki), "--run-dir", str(part),
-        *mission_flags, "--no-dashboard", "--no-figures"]), cwd=repo_root,
-        stdout=(tmp_path / f"launcher{i}.out").open("w"), stderr=subprocess.STDOUT)
-        for i, (machine, only, part) in enumerate(zip(machines, ONLY, parts, strict=True))]
-    meanwhile = (threading.Thread(target=during, args=(parts[1],), daemon=True)
-                 if during else None)
-    try:
-        if meanwhile is not None:
-            meanwhile.start()
-        codes = [proc.wait(300) for proc in procs]
-    finally:
-        for proc in procs:
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait()
-        if meanwhile is not None:
-            meanwhile.join()
-    assert codes == [0, 0, 0], [(tmp_path / f"launcher{i}.out").read_text()[-2000:]
-                                for i in range(len(procs))]
-    gathered = subprocess.run([*py, "scripts.gather_runs", str(tmp_path / "run"),
-                               *map(str, parts), "--no-figures"], cwd=repo_root,
-                              capture_output=True, text=True, timeout=120)
-    assert gathered.returncode == 0, gathered.stderr
-    return json.loads((tmp_path / "run" / "report.json").read_text())
 
 
 def test_three_hosts_fly_the_secured_mission_as_one(repo_root, tmp_path, mission) -> None:
@@ -80,7 +34,7 @@ def test_three_hosts_fly_the_secured_mission_as_one(repo_root, tmp_path, mission
     if reason is not None:
         pytest.skip(reason)
     with hosts(3) as machines:
-        report = fly(repo_root, machines, tmp_path, mission)
+        report = fly(repo_root, machines, tmp_path, ["--mission", mission, *TINY])
     run_dir = tmp_path / "run"
     assert report["outcome"] == "complete" and report["layout"]["layout"] == "secure"
     assert report["coverage"]["area_fraction"] >= 0.99
@@ -123,7 +77,7 @@ def test_the_agents_host_cut_off_for_3_s_rejoins_and_the_mission_completes(
         pytest.skip(reason)
     cut: list[float] = []
     with hosts(3) as machines:
-        report = fly(repo_root, machines, tmp_path, mission, SECURED,
+        report = fly(repo_root, machines, tmp_path, ["--mission", mission, *SECURED],
                      during=lambda run_dir: cut_off(machines, run_dir, CUT_S, cut))
     assert len(cut) == 2 and cut[1] - cut[0] >= CUT_S
     run_dir = tmp_path / "run"
@@ -152,12 +106,28 @@ def test_a_short_cut_loses_nothing(repo_root, tmp_path, mission) -> None:
         pytest.skip(reason)
     cut: list[float] = []
     with hosts(3) as machines:
-        report = fly(repo_root, machines, tmp_path, mission, TINY,
+        report = fly(repo_root, machines, tmp_path, ["--mission", mission, *TINY],
                      during=lambda run_dir: cut_off(machines, run_dir, SHORT_CUT_S, cut))
     assert len(cut) == 2
     assert report["outcome"] == "complete", report.get("reason")
     losses = report["degradation"]["losses"]
     assert not [x for x in losses if x["reason"] == TOKEN_WITHDRAWN], losses
     assert all(x["rejoined_at_s"] is not None for x in losses), losses
+    run_dir = tmp_path / "run"
+    assert read_recording(run_dir / "recording.mcap").counts() == sent_per_key(report)
+
+
+def test_over_links_delayed_5_ms_each_way_the_mission_completes(repo_root, tmp_path, mission
+                                                                ) -> None:
+    """The coordinator's and the agents' hosts reach the router through a relay that holds
+    every segment 5 ms each way: lockstep waits out each round trip, nothing else changes."""
+    reason = can_make_namespaces()
+    if reason is not None:
+        pytest.skip(reason)
+    with hosts(3) as machines:
+        report = fly(repo_root, machines, tmp_path, ["--mission", mission, *TINY],
+                     delay_ms=5.0)
+    assert report["outcome"] == "complete" and report["degradation"]["losses"] == []
+    assert report["coverage"]["area_fraction"] >= 0.99
     run_dir = tmp_path / "run"
     assert read_recording(run_dir / "recording.mcap").counts() == sent_per_key(report)

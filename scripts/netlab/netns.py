@@ -1,5 +1,5 @@
-"""Hosts for the tests: Linux network namespaces joined by veth pairs to one bridge, with no
-route out of them; created and removed by the test (root only)."""
+"""Hosts for the tests and benchmarks: Linux network namespaces joined by veth pairs to one
+bridge, with no route out of them; created and removed by whoever makes them (root only)."""
 
 from __future__ import annotations
 
