@@ -1,7 +1,7 @@
 """What the layouts and the hosts cost: issue 18's benchmark.
 
     python -m scripts.bench_hosts [--seed 0] [--runs 1] [--json FILE]
-        [--cases peer secure hosts hosts-5ms hosts-20ms hosts-5ms-rt hosts-20ms-rt]
+        [--cases peer secure hosts hosts-5ms hosts-20ms hosts-rt hosts-5ms-rt hosts-20ms-rt]
 
 Flies the default mission once per case and run, in the order given, run after run:
 
@@ -11,8 +11,8 @@ Flies the default mission once per case and run, in the order given, run after r
   coordinator and the recorder; the agents), one launcher per host
   (``scripts.netlab.swarm``; root only);
 - ``hosts-<D>ms``: the same with every link to the router delayed by D ms each way
-  (``scripts.netlab.relay``); ``-rt``: paced to the wall clock (``--realtime 1``) instead of
-  lockstep.
+  (``scripts.netlab.relay``); ``-rt``: paced to the wall clock (``--realtime 1``, the scan's
+  time limit ``PACED_LIMIT_S``) instead of lockstep.
 
 Prints one JSON line per run (real-time factor: sim s over the launchers' wall s, start-up
 included; wall s; coverage time; outcome) and then each case's median real-time factor over
@@ -35,7 +35,9 @@ from scripts.bench_determinism import ROOT, fly, real_time_factor
 from scripts.netlab.netns import can_make_namespaces, hosts
 from scripts.netlab.swarm import fly as fly_hosts
 
-CASES = ("peer", "secure", "hosts", "hosts-5ms", "hosts-20ms", "hosts-5ms-rt", "hosts-20ms-rt")
+CASES = ("peer", "secure", "hosts", "hosts-5ms", "hosts-20ms", "hosts-rt", "hosts-5ms-rt",
+         "hosts-20ms-rt")
+PACED_LIMIT_S = 200.0  # sim s a paced case may take (a mission that cannot fly ends there)
 
 
 def run_case(case: str, seed: int, scratch: Path) -> dict[str, Any]:
@@ -49,7 +51,8 @@ def run_case(case: str, seed: int, scratch: Path) -> dict[str, Any]:
         parts = case.split("-")
         delay = next((float(p[:-2]) for p in parts if p.endswith("ms")), None)
         flags = ["--seed", str(seed), "--mission", f"b{uuid.uuid4().hex[:10]}",
-                 *(["--realtime", "1"] if "rt" in parts else [])]
+                 *(["--realtime", "1", "--set", f"coverage.time_limit_s={PACED_LIMIT_S:g}"]
+                   if "rt" in parts else [])]
         with hosts(3) as machines:
             report = fly_hosts(ROOT, machines, scratch, flags, delay_ms=delay, timeout_s=1800)
         wall = time.monotonic() - t0
@@ -57,8 +60,9 @@ def run_case(case: str, seed: int, scratch: Path) -> dict[str, Any]:
     return {"case": case, "rtf": round(rtf, 3), "wall_s": round(wall, 1),
             "outcome": report.get("outcome"), "coverage_time_s": report.get("coverage_time_s"),
             "area_fraction": report["coverage"]["area_fraction"],
-            "contacts": report.get("collisions"), "layout": (report.get("layout") or {}).get(
-                "layout"), "losses": len(report["degradation"]["losses"])}
+            "contacts": report.get("collisions"), "sim_time_s": report.get("sim_time_s"),
+            "layout": (report.get("layout") or {}).get("layout"),
+            "losses": len(report["degradation"]["losses"])}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -154,7 +154,8 @@ class WorldNode:
                 self.bus.reject("mission", self.bus.keys.mission_status, fault)
                 return None
             if (MissionPhase(status.phase).final and not self.mission_over
-                    and not self.coordinator.expected):  # else its tick says when
+                    and not (self.coordinator.expected and self.cfg.sim.lockstep)):
+                # (in lockstep its tick says when; paced, the world reads no ticks)
                 self.mission_over = f"mission {status.phase}: {status.detail}"
                 log.info("coordinator: %s", self.mission_over)
             return None

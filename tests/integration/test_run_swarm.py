@@ -202,3 +202,17 @@ def test_with_the_rescue_drone_killed_on_its_way_a_scout_delivers_the_relief(
     assert person["status"] == "delivered" and person["rescuer"] in ("d1", "d2")
     assert person["package_landed"] and person["package_distance_m"] <= 1.0
     assert report["outcome"] == "complete" and report["coverage"]["area_fraction"] >= 0.99
+
+
+def test_a_paced_mission_ends_when_the_coordinator_says_so(repo_root, tmp_path, mission
+                                                          ) -> None:
+    """Paced to the wall clock (``--realtime``) the world reads no ticks: the coordinator's
+    final status ends it, and every process exits."""
+    from tests.integration.test_secure_mission import TINY
+    proc = launch(repo_root, "--no-dashboard", "--no-figures", *TINY, "--realtime", "1",
+                  "--mission", mission, "--run-dir", str(tmp_path))
+    _, err = proc.communicate(timeout=180)
+    assert proc.returncode == 0, err[-2000:]
+    report = json.loads((tmp_path / "report.json").read_text())
+    assert report["outcome"] == "complete" and report["collisions"] == 0
+    assert report["sim_time_s"] < 60  # stopped at the end, not at sim.max_sim_time_s
