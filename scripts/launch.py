@@ -61,7 +61,7 @@ from world.forest import mission_forest
 ROOT = Path(__file__).resolve().parent.parent
 PRELOAD_AFTER_S = 60.0  # wall s after the start: import the analysis even if the world is slow
 RECORDER_DRAIN_S = 30.0  # wall s the recorder has, once stopped, to write what it holds
-LINGER_S = 5.0  # wall s a router or recorder of --only outlasts this host's mission processes
+LINGER_S = 2.0  # wall s a router or recorder of --only outlasts this host's mission processes
 FOXGLOVE_PORT = 8765  # the live view's WebSocket port when --foxglove names none
 NAME = "run_swarm"  # every refusal is one line "run_swarm: error: ..." and exit status 2
 EXIT_STATUS = f"""\

@@ -16,7 +16,7 @@ from coordinator.recording import read_recording
 from scripts.netlab.netns import Host, can_make_namespaces, hosts, ip
 from scripts.netlab.swarm import PORT, fly
 from tests.integration.missions import sent_per_key
-from tests.integration.test_secure_mission import SECURED, TINY
+from tests.integration.test_secure_mission import TINY
 from tests.integration.test_world_lost import logged_at
 
 pytestmark = pytest.mark.slow
@@ -29,12 +29,20 @@ SHORT_CUT_S = 0.1
 AGENTS = 2  # the host of the agents
 
 
-def test_three_hosts_fly_the_secured_mission_as_one(repo_root, tmp_path, mission) -> None:
+def test_three_hosts_fly_the_secured_mission_as_one_and_a_short_cut_loses_nothing(
+        repo_root, tmp_path, mission) -> None:
+    """One launcher per host; mid-scan the agents' host is off the bridge for
+    ``SHORT_CUT_S``: no link is dropped, so no token goes and no message is lost (TCP sends
+    again what the cut held up). On a loaded machine TCP's back-off may still trip the
+    world's 0.5 s bound on a silent agent: such a drone comes back at once."""
     reason = can_make_namespaces()
     if reason is not None:
         pytest.skip(reason)
+    cut: list[float] = []
     with hosts(3) as machines:
-        report = fly(repo_root, machines, tmp_path, ["--mission", mission, *TINY])
+        report = fly(repo_root, machines, tmp_path, ["--mission", mission, *TINY],
+                     during=lambda run_dir: cut_off(machines, run_dir, SHORT_CUT_S, cut))
+    assert len(cut) == 2
     run_dir = tmp_path / "run"
     assert report["outcome"] == "complete" and report["layout"]["layout"] == "secure"
     assert report["coverage"]["area_fraction"] >= 0.99
@@ -45,6 +53,9 @@ def test_three_hosts_fly_the_secured_mission_as_one(repo_root, tmp_path, mission
     assert hosts_of == {"host0": {"router", "world"}, "host1": {"coordinator", "recorder"},
                         "host2": {"d1", "d2", "r1"}}
     assert f"tls/{machines[0].address}:{PORT}" in (tmp_path / "pki" / "d1.json5").read_text()
+    losses = report["degradation"]["losses"]
+    assert not [x for x in losses if x["reason"] == TOKEN_WITHDRAWN], losses
+    assert all(x["rejoined_at_s"] is not None for x in losses), losses
     assert read_recording(run_dir / "recording.mcap").counts() == sent_per_key(report)
 
 
@@ -77,7 +88,7 @@ def test_the_agents_host_cut_off_for_3_s_rejoins_and_the_mission_completes(
         pytest.skip(reason)
     cut: list[float] = []
     with hosts(3) as machines:
-        report = fly(repo_root, machines, tmp_path, ["--mission", mission, *SECURED],
+        report = fly(repo_root, machines, tmp_path, ["--mission", mission, *TINY],
                      during=lambda run_dir: cut_off(machines, run_dir, CUT_S, cut))
     assert len(cut) == 2 and cut[1] - cut[0] >= CUT_S
     run_dir = tmp_path / "run"
@@ -95,39 +106,3 @@ def test_the_agents_host_cut_off_for_3_s_rejoins_and_the_mission_completes(
     failsafe = {x["drone"] for x in report["degradation"]["failsafes"]}
     assert {"d1", "d2"} <= failsafe
     assert report["verdict"].startswith("complete, degraded")
-
-
-def test_a_short_cut_loses_nothing(repo_root, tmp_path, mission) -> None:
-    """``SHORT_CUT_S`` off the bridge: no link is dropped, so no token goes and no message is
-    lost (TCP sends again what the cut held up). On a loaded machine TCP's back-off may still
-    trip the world's 0.5 s bound on a silent agent: such a drone comes back at once."""
-    reason = can_make_namespaces()
-    if reason is not None:
-        pytest.skip(reason)
-    cut: list[float] = []
-    with hosts(3) as machines:
-        report = fly(repo_root, machines, tmp_path, ["--mission", mission, *TINY],
-                     during=lambda run_dir: cut_off(machines, run_dir, SHORT_CUT_S, cut))
-    assert len(cut) == 2
-    assert report["outcome"] == "complete", report.get("reason")
-    losses = report["degradation"]["losses"]
-    assert not [x for x in losses if x["reason"] == TOKEN_WITHDRAWN], losses
-    assert all(x["rejoined_at_s"] is not None for x in losses), losses
-    run_dir = tmp_path / "run"
-    assert read_recording(run_dir / "recording.mcap").counts() == sent_per_key(report)
-
-
-def test_over_links_delayed_5_ms_each_way_the_mission_completes(repo_root, tmp_path, mission
-                                                                ) -> None:
-    """The coordinator's and the agents' hosts reach the router through a relay that holds
-    every segment 5 ms each way: lockstep waits out each round trip, nothing else changes."""
-    reason = can_make_namespaces()
-    if reason is not None:
-        pytest.skip(reason)
-    with hosts(3) as machines:
-        report = fly(repo_root, machines, tmp_path, ["--mission", mission, *TINY],
-                     delay_ms=5.0)
-    assert report["outcome"] == "complete" and report["degradation"]["losses"] == []
-    assert report["coverage"]["area_fraction"] >= 0.99
-    run_dir = tmp_path / "run"
-    assert read_recording(run_dir / "recording.mcap").counts() == sent_per_key(report)

@@ -21,6 +21,9 @@ from tests.integration.missions import (  # noqa: F401  (cells_scanned: other te
 
 pytestmark = pytest.mark.slow
 NO_TREES = ("--set", "forest.trees=0")  # the goto flight flies straight: nothing to plan around
+# one scout over 4 cells, no person: a paced mission of some 20 s
+PACED = ("--drones", "1", "--set", "forest.width_m=6", "--set", "forest.height_m=6",
+         "--set", "forest.trees=4", "--set", "forest.persons=0", "--set", "rescuers=0")
 
 
 def test_one_drone_flies_to_its_target_and_the_launcher_exits_0(repo_root, tmp_path,
@@ -208,11 +211,10 @@ def test_a_paced_mission_ends_when_the_coordinator_says_so(repo_root, tmp_path, 
                                                           ) -> None:
     """Paced to the wall clock (``--realtime``) the world reads no ticks: the coordinator's
     final status ends it, and every process exits."""
-    from tests.integration.test_secure_mission import TINY
-    proc = launch(repo_root, "--no-dashboard", "--no-figures", *TINY, "--realtime", "1",
+    proc = launch(repo_root, "--no-dashboard", "--no-figures", *PACED, "--realtime", "1",
                   "--mission", mission, "--run-dir", str(tmp_path))
     _, err = proc.communicate(timeout=180)
     assert proc.returncode == 0, err[-2000:]
     report = json.loads((tmp_path / "report.json").read_text())
     assert report["outcome"] == "complete" and report["collisions"] == 0
-    assert report["sim_time_s"] < 60  # stopped at the end, not at sim.max_sim_time_s
+    assert report["sim_time_s"] < 40  # stopped at the end, not at sim.max_sim_time_s
