@@ -62,7 +62,7 @@ def _fly(node: AgentNode, stop: threading.Event) -> Outcome:
                      node.flight.mode.value)
             return Outcome.MISSION_OVER
         node.world_gone_at, gone = world_gone(node.world_gone_at, node.wall_clock(),
-                                              node.world_gone_at is None or node.bus.linked())
+                                              node.bus.linked)
         if gone:
             log.error("%s: the world process is gone (its liveliness token vanished); "
                       "nothing left to fly", node.drone_id)

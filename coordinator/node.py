@@ -393,8 +393,7 @@ class CoordinatorNode:
             self.step()
             heartbeat.progress(decided_at(self.next_tick))
             now = self.clock()
-            self.world_gone_at, gone = world_gone(
-                self.world_gone_at, now, self.world_gone_at is None or self.bus.linked())
+            self.world_gone_at, gone = world_gone(self.world_gone_at, now, self.bus.linked)
             if gone:
                 lost = True
                 why = (f"the world process is gone (its liveliness token vanished at "

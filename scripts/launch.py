@@ -272,8 +272,10 @@ def run(args: argparse.Namespace, cfg: MissionConfig, sup: Supervisor) -> int:
         files = None
         if args.pki is not None:
             layout = Layout.SECURE
-            identities = ["router", "recorder", "world", "coordinator",
-                          *cfg.all_drone_ids, "dashboard", "foxglove"]
+            from common.keys import Keys
+            from scripts.secure.acl import grants
+            from scripts.secure.pki import ROUTER
+            identities = [ROUTER, *grants(Keys(cfg.name), cfg.all_drone_ids)]
             found = pki_files(args.pki, identities)
             if isinstance(found, str):
                 return refuse(found)

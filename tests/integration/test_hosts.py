@@ -35,13 +35,7 @@ def test_three_hosts_fly_the_secured_mission_as_one_and_a_short_cut_loses_nothin
     ``SHORT_CUT_S``: no link is dropped, so no token goes and no message is lost (TCP sends
     again what the cut held up). On a loaded machine TCP's back-off may still trip the
     world's 0.5 s bound on a silent agent: such a drone comes back at once."""
-    reason = can_make_namespaces()
-    if reason is not None:
-        pytest.skip(reason)
-    cut: list[float] = []
-    with hosts(3) as machines:
-        report = fly(repo_root, machines, tmp_path, ["--mission", mission, *TINY],
-                     during=lambda run_dir: cut_off(machines, run_dir, SHORT_CUT_S, cut))
+    report, cut, address = fly_cut(repo_root, tmp_path, mission, SHORT_CUT_S)
     assert len(cut) == 2
     run_dir = tmp_path / "run"
     assert report["outcome"] == "complete" and report["layout"]["layout"] == "secure"
@@ -52,7 +46,7 @@ def test_three_hosts_fly_the_secured_mission_as_one_and_a_short_cut_loses_nothin
         hosts_of.setdefault(Path(p["host_dir"]).name, set()).add(p["id"])
     assert hosts_of == {"host0": {"router", "world"}, "host1": {"coordinator", "recorder"},
                         "host2": {"d1", "d2", "r1"}}
-    assert f"tls/{machines[0].address}:{PORT}" in (tmp_path / "pki" / "d1.json5").read_text()
+    assert f"tls/{address}:{PORT}" in (tmp_path / "pki" / "d1.json5").read_text()
     losses = report["degradation"]["losses"]
     assert not [x for x in losses if x["reason"] == TOKEN_WITHDRAWN], losses
     assert all(x["rejoined_at_s"] is not None for x in losses), losses
@@ -64,6 +58,21 @@ def wait_for_line(log: Path, text: str, timeout: float = 120.0) -> None:
     while not (log.exists() and text in log.read_text(errors="replace")):
         assert time.monotonic() < deadline, f"{log.name} never said {text!r}"
         time.sleep(0.05)
+
+
+def fly_cut(repo_root: Path, tmp_path: Path, mission: str, seconds: float
+            ) -> tuple[dict, list[float], str]:
+    """The tiny mission on three hosts, the agents' host cut off for ``seconds`` mid-scan
+    (``cut_off``): its report, the epoch times of the cut, the router's address. Skipped
+    where namespaces cannot be made."""
+    reason = can_make_namespaces()
+    if reason is not None:
+        pytest.skip(reason)
+    cut: list[float] = []
+    with hosts(3) as machines:
+        report = fly(repo_root, machines, tmp_path, ["--mission", mission, *TINY],
+                     during=lambda run_dir: cut_off(machines, run_dir, seconds, cut))
+    return report, cut, machines[0].address
 
 
 def cut_off(machines: list[Host], run_dir: Path, seconds: float, cut: list[float]) -> None:
@@ -83,13 +92,7 @@ def test_the_agents_host_cut_off_for_3_s_rejoins_and_the_mission_completes(
     """Mid-scan the agents' host loses its link for ``CUT_S`` of wall time: the world flies
     their drones' failsafe, the coordinator counts them lost; once the link is back they
     rejoin, are given the cells left, and the mission completes."""
-    reason = can_make_namespaces()
-    if reason is not None:
-        pytest.skip(reason)
-    cut: list[float] = []
-    with hosts(3) as machines:
-        report = fly(repo_root, machines, tmp_path, ["--mission", mission, *TINY],
-                     during=lambda run_dir: cut_off(machines, run_dir, CUT_S, cut))
+    report, cut, _ = fly_cut(repo_root, tmp_path, mission, CUT_S)
     assert len(cut) == 2 and cut[1] - cut[0] >= CUT_S
     run_dir = tmp_path / "run"
     seen = {"coordinator": logged_at(run_dir / "coordinator.log", "is gone (liveliness token"),
