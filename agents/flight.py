@@ -20,7 +20,26 @@ from common.config import ControlConfig, FlightConfig, PlanningConfig
 from common.control import Setpoint, touched_down
 from common.messages import AgentMode, Claim, Task, Traffic, Vec3
 from common.occupancy import BlockedGrid
-from common.trajectory import Leg
+from common.trajectory import Leg, stop_distance
+
+STOP_MARGIN_M = 0.2  # the way ahead a command carries reaches this far past the stopping point
+
+
+def way_ahead(sp: Setpoint, navigator: Navigator | None, leg_end: Vec3 | None) -> np.ndarray:
+    """The vertices past ``sp``'s position along which the drone would brake to rest
+    (``common.trajectory.Braking``; rows x, y, z [m; world]): along the path the
+    ``navigator`` follows, else straight on along ``sp``'s velocity, not past ``leg_end``."""
+    reach = stop_distance(float(np.linalg.norm(sp.velocity))) + STOP_MARGIN_M
+    here = np.asarray(sp.position, float)
+    if navigator is not None:
+        xy = navigator.way_ahead(here[:2], reach)
+        return np.column_stack([xy, np.full(len(xy), here[2])])
+    speed = float(np.linalg.norm(sp.velocity))
+    if speed <= 0.0:
+        return np.zeros((0, 3))
+    if leg_end is not None:
+        reach = min(reach, math.dist(here, leg_end))
+    return (here + np.asarray(sp.velocity, float) / speed * reach).reshape(1, 3)
 
 
 class FlightEnd(StrEnum):
@@ -115,6 +134,10 @@ class Flight(Protocol):
     def resume(self) -> None:
         """The coordinator is back."""
 
+    def way_ahead(self, sp: Setpoint) -> np.ndarray:
+        """The way ``sp`` leads on, to brake along should later commands not come
+        (``way_ahead``)."""
+
     def take_drop(self) -> bool:
         """True once when the relief package is to be released now."""
 
@@ -192,6 +215,11 @@ class GotoFlight:
 
     def resume(self) -> None:
         """Nothing to do: a goto flight does not need the coordinator."""
+
+    def way_ahead(self, sp: Setpoint) -> np.ndarray:
+        flying = self.mode is AgentMode.FLYING and self.navigator is not None
+        end = None if self._leg is None else self._leg.end
+        return way_ahead(sp, self.navigator if flying else None, end)
 
     def take_drop(self) -> bool:
         return False  # it carries no relief

@@ -26,7 +26,7 @@ from agents.airspace import (
     column,
     hold_reason,
 )
-from agents.flight import FlightEnd, PlanningRecord, TaskAnswer
+from agents.flight import FlightEnd, PlanningRecord, TaskAnswer, way_ahead
 from agents.navigator import Navigator, NavState
 from common.config import ControlConfig, FlightConfig, PlanningConfig, RescueConfig
 from common.control import Setpoint, touched_down
@@ -151,6 +151,14 @@ class TaskFlight:
             return TaskAnswer.STALE
         self._pending = task
         return TaskAnswer.TAKEN
+
+    def way_ahead(self, sp: Setpoint) -> np.ndarray:
+        """The path ahead while cruising; straight on while climbing or descending."""
+        if self.mode is AgentMode.FLYING and self.navigator is not None:
+            return way_ahead(sp, self.navigator, None)
+        moving = self.mode in (AgentMode.TAKEOFF, AgentMode.LANDING, AgentMode.DELIVERING)
+        end = self._leg.end if moving and self._leg is not None else None
+        return way_ahead(sp, None, end)
 
     def take_drop(self) -> bool:
         """True once when the relief package is to be released now."""

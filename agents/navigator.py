@@ -210,6 +210,14 @@ class Navigator:
         stop = int(np.searchsorted(along, start + distance, side="right"))
         return np.vstack([here, f.path[f.near:max(stop, f.near + 1)]])
 
+    def way_ahead(self, xy: np.ndarray, distance: float) -> np.ndarray:
+        """The vertices of the path past the point ``xy`` on it, up to ``distance`` [m] along
+        it (rows x, y [m; world]); none while no path is followed."""
+        points = self.ahead(xy, distance)[1:]
+        if len(points) >= 2 and np.dot(points[0] - xy, points[1] - points[0]) < 0:
+            points = points[1:]  # the drone's nearest vertex is already behind the point
+        return points
+
     def _now(self) -> float:
         """The clock of the newest ``step`` (a planning job lives over many frames)."""
         return self._clock()

@@ -17,7 +17,8 @@ import contextlib
 import logging
 import queue
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
+from typing import Any
 
 import numpy as np
 
@@ -39,7 +40,7 @@ from agents.validation import (
 from common.bus import Bus
 from common.clock import MAX_RTF, WALL_CLOCK, Clock
 from common.config import MissionConfig
-from common.control import Kinematics, PidState, control_step
+from common.control import Kinematics, PidState, Setpoint, control_step
 from common.heartbeat import Heartbeat
 from common.inbox import drain
 from common.keys import AGENT_ROLE
@@ -57,6 +58,7 @@ from common.messages import (
     PersonReport,
     PersonSighting,
     RotorCommand,
+    Rpm4,
     Task,
     Tick,
     Traffic,
@@ -72,6 +74,11 @@ log = logging.getLogger(__name__)
 RECENT_FRAMES = 48  # states kept to transform scans that arrive late
 INPUT_WAIT_S = 5.0  # wall s a frame waits for an input the world or the coordinator announced
 STATUS_AGAIN_S = 0.5  # wall s between statuses sent again to a coordinator just back
+
+
+def _floats(values: Iterable[float]) -> Any:
+    """Numbers as a tuple of Python floats (what a message carries)."""
+    return tuple(float(v) for v in values)
 
 
 class AgentNode:
@@ -179,16 +186,25 @@ class AgentNode:
                      state.sim_time, np.round(kin.position, 3))
             if before is AgentMode.IDLE:
                 self.pid = PidState()
-        if sp is None:
-            rpm = (0.0, 0.0, 0.0, 0.0)
-        else:
-            out, self.pid = control_step(self.cfg.drone, self.cfg.control, kin, sp, self.pid,
-                                         self.dt)
-            rpm = (float(out[0]), float(out[1]), float(out[2]), float(out[3]))
-        self._cmd.put(RotorCommand(self.drone_id, state.frame, rpm, self.flight.take_drop(),
-                                   self.flight.claim))
+        if sp is None or self.cfg.sim.lockstep:  # (lockstep: every command comes in time)
+            rpm = (0.0, 0.0, 0.0, 0.0) if sp is None else self._control(kin, sp)
+            cmd = RotorCommand(self.drone_id, state.frame, rpm, self.flight.take_drop(),
+                               self.flight.claim)
+        else:  # paced: what the world flies should the next commands come late
+            cmd = RotorCommand(
+                self.drone_id, state.frame, self._control(kin, sp), self.flight.take_drop(),
+                self.flight.claim, _floats((*sp.position, *sp.velocity, *sp.acceleration,
+                                            sp.yaw)),
+                _floats(self.pid.vel_integral), tuple(map(_floats, self.flight.way_ahead(sp))))
+        self._cmd.put(cmd)
         self.outbox.status_if_due(state, self.flight)
         self.outbox.path_if_new(state, self.flight)
+
+    def _control(self, kin: Kinematics, sp: Setpoint) -> Rpm4:
+        """Rotor speeds [RPM] flying ``sp`` from ``kin`` (the controller's memory moves on)."""
+        out, self.pid = control_step(self.cfg.drone, self.cfg.control, kin, sp, self.pid,
+                                     self.dt)
+        return _floats(out)  # type: ignore[no-any-return]
 
     def take_task(self, task: Task) -> None:
         """Validate the coordinator's task (the codec checked its form) and hand it on."""
@@ -355,7 +371,8 @@ class AgentNode:
                 self._ticked, self._rejoining = True, False
                 self.inputs.add(msg)
                 if MissionPhase(msg.phase).final and self.final_frame is None:
-                    self.final_frame = msg.frame  # the world flies no further
+                    # lockstep: the world flies no further; paced, it stops once it hears it
+                    self.final_frame = msg.frame if self.cfg.sim.lockstep else 0
         elif isinstance(msg, Beat):
             if msg.sender == WORLD:
                 self.world_heard = self.wall_clock()

@@ -35,7 +35,8 @@ class SimConfig:
     lockstep: bool = True
     realtime_factor: float = _num(1.0, 0.01, 1000.0)  # real-time mode only: sim s per wall s
     cmd_timeout_s: float = _num(0.5, 0.001, 60.0)  # wall-clock bound on waiting for a command
-    stale_frames: int = _num(2, 0, 100)  # frames a drone keeps its last command before failsafe
+    stale_frames: int = _num(2, 0, 100)  # frames without a command before the failsafe
+    paced_stale_s: float = _num(0.5, 0.0, 10.0)  # real-time mode: the same bound, in sim s
     startup_timeout_s: float = _num(30.0, 0.0, 600.0)  # wall s the world waits for its agents
     max_sim_time_s: float = _num(3600.0, 0.1, 1e6)
     failsafe_hold_s: float = _num(2.0, 0.0, 60.0)  # sim s of hover before the failsafe descends
@@ -44,6 +45,15 @@ class SimConfig:
     @property
     def frame_hz(self) -> float:
         return self.physics_hz / self.steps_per_frame
+
+    @property
+    def failsafe_after(self) -> int:
+        """Frames a drone flies on its last command (``world.node``) before the failsafe: in
+        real-time mode, where commands come late by the machine's load, at least
+        ``paced_stale_s``."""
+        if self.lockstep:
+            return self.stale_frames
+        return max(self.stale_frames, round(self.paced_stale_s * self.frame_hz))
 
 
 @dataclass(frozen=True)

@@ -75,3 +75,76 @@ class Leg:
         s, v, a = trapezoid(self.length, self.speed, self.accel, t)
         u = self._direction
         return Setpoint(start + s * u, v * u, a * u, self.yaw)
+
+
+STOP_DECEL_MPS2 = 1.0  # how hard a drone whose commands stop coming brakes along its way
+
+
+def stop_distance(speed: float, decel: float = STOP_DECEL_MPS2) -> float:
+    """How far [m] a drone at ``speed`` [m/s] goes while braking at ``decel`` [m/s^2]."""
+    return speed * speed / (2.0 * decel)
+
+
+@dataclass(frozen=True)
+class Braking:
+    """The reference of a drone braking to rest along its way: from ``start`` (the reference
+    of sim time ``t0`` [s]) through the vertices ``ahead`` (rows x, y, z [m; world]) at
+    ``decel`` [m/s^2], to rest at its stopping distance or at the way's end, whichever comes
+    first. What the world flies while a drone's commands do not come (``world.failsafe``)."""
+
+    start: Setpoint
+    ahead: np.ndarray
+    t0: float
+    decel: float = STOP_DECEL_MPS2
+
+    @cached_property
+    def way(self) -> np.ndarray:
+        return np.vstack([np.asarray(self.start.position, float).reshape(1, 3),
+                          np.asarray(self.ahead, float).reshape(-1, 3)])
+
+    @cached_property
+    def _along(self) -> np.ndarray:
+        seg = np.linalg.norm(np.diff(self.way, axis=0), axis=1)
+        return np.concatenate([[0.0], np.cumsum(seg)])
+
+    @cached_property
+    def speed(self) -> float:
+        """The speed [m/s] it starts braking from."""
+        return float(np.linalg.norm(self.start.velocity))
+
+    @cached_property
+    def length(self) -> float:
+        """How far [m] along the way it comes to rest."""
+        return min(stop_distance(self.speed, self.decel), float(self._along[-1]))
+
+    @cached_property
+    def duration(self) -> float:
+        """Sim seconds from ``t0`` until it is at rest."""
+        v, a, s = self.speed, self.decel, self.length
+        if v <= 0.0:
+            return 0.0
+        return (v - math.sqrt(max(v * v - 2.0 * a * s, 0.0))) / a
+
+    @cached_property
+    def rest(self) -> np.ndarray:
+        """Where it comes to rest [m; world]."""
+        return self._point(self.length)[0]
+
+    def _point(self, s: float) -> tuple[np.ndarray, np.ndarray]:
+        """The point ``s`` [m] along the way and the way's direction there."""
+        k = int(np.clip(np.searchsorted(self._along, s, side="right") - 1, 0,
+                        max(len(self.way) - 2, 0)))
+        if len(self.way) < 2 or self._along[k + 1] <= self._along[k]:
+            return self.way[min(k, len(self.way) - 1)].copy(), np.zeros(3)
+        u = (self.way[k + 1] - self.way[k]) / (self._along[k + 1] - self._along[k])
+        return self.way[k] + (s - self._along[k]) * u, u
+
+    def at(self, t: float) -> Setpoint:
+        """The reference at sim time ``t`` [s] (at rest, held, from ``t0 + duration`` on)."""
+        tau = min(max(t - self.t0, 0.0), self.duration)
+        if tau >= self.duration:
+            return Setpoint(self.rest.copy(), yaw=self.start.yaw)
+        s = self.speed * tau - 0.5 * self.decel * tau * tau
+        point, u = self._point(s)
+        v = self.speed - self.decel * tau
+        return Setpoint(point, v * u, -self.decel * u, self.start.yaw)

@@ -62,7 +62,10 @@ def run_case(case: str, seed: int, scratch: Path) -> dict[str, Any]:
             "area_fraction": report["coverage"]["area_fraction"],
             "contacts": report.get("collisions"), "sim_time_s": report.get("sim_time_s"),
             "layout": (report.get("layout") or {}).get("layout"),
-            "losses": len(report["degradation"]["losses"])}
+            "losses": len(report["degradation"]["losses"]),
+            "failsafes": len(report["degradation"]["failsafes"]),
+            "clearance_m": report.get("min_trunk_clearance_m"),
+            "separation": report["separation"]["minimum"], "verdict": report.get("verdict")}
 
 
 def main(argv: list[str] | None = None) -> int:

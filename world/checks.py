@@ -17,6 +17,7 @@ from common.messages import Claim, MissionStatus, RotorCommand
 
 DROP_EVERY_S = 2.0  # at most one package per drone this often
 CLAIM_REACH_M = 2.0  # a claimed column's axis lies at most this far from its drone
+REFERENCE_REACH_M = 5.0  # a command's reference lies at most this far from its drone [m]
 
 
 def command_fault(cmd: RotorCommand, answered: int | None, frame: int) -> str | None:
@@ -38,6 +39,16 @@ def claim_fault(claim: Claim | None, position: Sequence[float]) -> str | None:
                                         claim[1] - position[1]) > CLAIM_REACH_M:
         return (f"claim: column at ({claim[0]:.2f}, {claim[1]:.2f}) is more than "
                 f"{CLAIM_REACH_M:g} m from the drone")
+    return None
+
+
+def reference_fault(cmd: RotorCommand, position: Sequence[float]) -> str | None:
+    """Why a command's reference is refused: it lies more than ``REFERENCE_REACH_M`` from its
+    drone at ``position`` [m; world] (the world would fly the drone there)."""
+    ref = cmd.reference
+    if ref is not None and math.dist(ref[:3], position) > REFERENCE_REACH_M:
+        return (f"reference at ({ref[0]:.2f}, {ref[1]:.2f}, {ref[2]:.2f}) is more than "
+                f"{REFERENCE_REACH_M:g} m from the drone")
     return None
 
 

@@ -1,4 +1,5 @@
-"""What the world flies when a drone's agent is silent: hold where it is, then land slowly.
+"""What the world flies when a drone's agent is silent: brake to rest along the way its last
+command led on (``common.trajectory.Braking``; without one: where it is), hold, then land slowly.
 
 Uses the agents' flight controller (a pure module); never cuts the motors in the air.
 """
@@ -11,17 +12,25 @@ import numpy as np
 
 from common.config import ControlConfig, DroneParams, FlightConfig, SimConfig
 from common.control import Kinematics, PidState, Setpoint, control_step, touched_down
-from common.trajectory import Leg
+from common.trajectory import Braking, Leg
 
 
 @dataclass
 class Failsafe:
-    """Failsafe of one drone, engaged at ``since`` [s sim] over ``anchor`` [m; world]."""
+    """Failsafe of one drone, engaged at ``since`` [s sim] over ``anchor`` [m; world], where
+    ``braking`` (if any) comes to rest."""
 
     anchor: np.ndarray
     since: float
     pid: PidState = field(default_factory=PidState)
     landed: bool = False
+    braking: Braking | None = None
+
+    @property
+    def at_rest_from(self) -> float:
+        """Sim time [s] from which it holds ``anchor``."""
+        b = self.braking
+        return self.since if b is None else max(self.since, b.t0 + b.duration)
 
 
 def on_ground(params: DroneParams, flight: FlightConfig, state: Kinematics) -> bool:
@@ -37,8 +46,10 @@ def failsafe_step(params: DroneParams, gains: ControlConfig, sim: SimConfig,
     if fs.landed or on_ground(params, flight, state):
         fs.landed = True
         return np.zeros(4)
-    held = t - fs.since
-    if held < sim.failsafe_hold_s:
+    held = t - fs.at_rest_from
+    if held < 0.0 and fs.braking is not None:
+        sp = fs.braking.at(t)
+    elif held < sim.failsafe_hold_s:
         sp = Setpoint(fs.anchor.copy())
     else:
         below = (float(fs.anchor[0]), float(fs.anchor[1]), params.height_m / 2 - 0.05)

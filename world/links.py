@@ -6,7 +6,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from common.messages import Claim, Tick
+from common.control import PidState, Setpoint
+from common.messages import Claim, RotorCommand, Tick
+from common.trajectory import Braking
 from world.failsafe import Failsafe
 
 
@@ -25,6 +27,16 @@ class Link:
     release: bool = False  # its command for this frame releases the package
     claim: Claim | None = None  # the column its newest command claims
     failsafe_frame: int = 0  # the frame the world's failsafe engaged at
+    braking: Braking | None = None  # its newest command's reference, braking on (or None)
+    pid: PidState = field(default_factory=PidState)  # the controller's memory the world flies
+
+    def take(self, cmd: RotorCommand, frame_dt: float) -> None:
+        """What the world flies, from ``cmd`` on, while later commands are late or missing."""
+        self.pid = PidState(cmd.integral)
+        ref = cmd.reference
+        self.braking = None if ref is None else Braking(
+            Setpoint(np.array(ref[:3]), np.array(ref[3:6]), np.array(ref[6:9]), ref[9]),
+            np.asarray(cmd.ahead, float).reshape(-1, 3), cmd.frame * frame_dt)
 
 
 @dataclass

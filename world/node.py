@@ -4,11 +4,15 @@ Lockstep (the default): for each control frame the world publishes every drone's
 readings and state, waits until every live, responsive agent has answered that frame, then
 runs the frame's physics steps. It waits as long as the agent's heartbeat says its loop is alive
 (``common.heartbeat``); an agent with neither a command nor a beat for ``sim.cmd_timeout_s`` of
-wall time is marked silent and not waited for again until it answers; its drone keeps its last
-command for ``sim.stale_frames`` frames, then the world flies the failsafe (hold, then land).
+wall time is marked silent and not waited for again until it answers. A drone without a
+command for a frame keeps its last one, or (paced: commands carry a reference) flies that
+command's reference with the controller, braking to rest along the way it led on
+(``common.trajectory.Braking``); after ``sim.failsafe_after`` such frames the world flies the
+failsafe (brake there or hold, then land).
 With a coordinator the world holds its tick of every tick's frame before flying that frame
 (``common.ticks``). Real-time mode does not wait: it paces frames to the wall clock times
-``sim.realtime_factor`` and uses the newest commands. The run ends when stopped, at
+``sim.realtime_factor`` and uses the newest commands; one that answers a frame before the last
+is flown as its reference on the state of now. The run ends when stopped, at
 ``sim.max_sim_time_s``, or at the frame of the coordinator's final tick (without ticks: on its
 final mission status). What a wall-clock bound decided goes into ``nondeterminism``.
 """
@@ -27,7 +31,7 @@ import numpy as np
 from common.bus import Bus, Publisher
 from common.clock import WALL_CLOCK, Clock
 from common.config import MissionConfig
-from common.control import Kinematics
+from common.control import Kinematics, control_step
 from common.files import write_json
 from common.heartbeat import Heartbeat, waiting
 from common.keys import AGENT_ROLE, Keys
@@ -50,6 +54,7 @@ from world.checks import (
     claim_fault,
     command_fault,
     command_late,
+    reference_fault,
     release_fault,
     status_fault,
 )
@@ -173,14 +178,16 @@ class WorldNode:
         if late is not None:
             self.bus.reject("cmd", self.bus.keys.drone_cmd(cmd.sender), late)
             return None
-        claim = None if cmd.claim is None else claim_fault(  # (no physics query without one)
-            cmd.claim, self.physics.state(self.index[cmd.sender]).position)
-        if claim is not None:
-            self.bus.reject("cmd", self.bus.keys.drone_cmd(cmd.sender), claim)
-            return None
+        if cmd.claim is not None or cmd.reference is not None:  # (else no physics query)
+            here = self.physics.state(self.index[cmd.sender]).position
+            fault = claim_fault(cmd.claim, here) or reference_fault(cmd, here)
+            if fault is not None:
+                self.bus.reject("cmd", self.bus.keys.drone_cmd(cmd.sender), fault)
+                return None
         link.rpm = np.asarray(cmd.rpm, float)
         link.cmd_frame, link.fresh, link.release = cmd.frame, True, cmd.release
         link.claim = cmd.claim
+        link.take(cmd, self.frame_dt)
         link.heard = self.clock()
         return cmd.sender
 
@@ -343,6 +350,10 @@ class WorldNode:
                 return
 
     def _apply(self) -> None:
+        """Set every drone's rotor speeds for this frame: its command's when the command
+        answers this frame (paced: the one before), else the controller's on its newest
+        command's reference, braking on (``common.trajectory.Braking``); after
+        ``sim.failsafe_after`` frames without a command, the failsafe's."""
         cfg = self.cfg
         for d, link in self.links.items():
             i = self.index[d]
@@ -351,21 +362,27 @@ class WorldNode:
                 if link.failsafe is not None:
                     link.failsafe = None
                     self.event(EventKind.AGENT_BACK, d, "agent flies its drone again")
-                self.physics.set_rpm(i, link.rpm)
+                late = not cfg.sim.lockstep and link.cmd_frame < self.frame - 1
+                self.physics.set_rpm(i, self._fly_reference(i, link) if late and link.braking
+                                     else link.rpm)
                 if link.release:
                     link.release = False
                     self._release(d)
                 continue
             link.missed += 1
-            if link.missed <= cfg.sim.stale_frames and link.failsafe is None:
-                continue  # keeps its last command
+            if link.missed <= cfg.sim.failsafe_after and link.failsafe is None:
+                if link.braking is not None:
+                    self.physics.set_rpm(i, self._fly_reference(i, link))
+                continue  # (on the ground: keeps its last command)
             s = self.physics.state(i)
             kin = Kinematics.from_state(s.position, s.orientation, s.velocity, s.angular_velocity)
             if link.failsafe is None:
-                link.failsafe = Failsafe(kin.position.copy(), self.sim_time)
+                b = link.braking
+                link.failsafe = Failsafe(kin.position.copy() if b is None else b.rest.copy(),
+                                         self.sim_time, link.pid, braking=b)
                 link.failsafe_frame = self.frame
                 grounded = on_ground(cfg.drone, cfg.flight, kin)
-                where = "on the ground" if grounded else "holding, then landing"
+                where = "on the ground" if grounded else "braking to rest, holding, then landing"
                 self.event(EventKind.FAILSAFE, d, f"no command for {link.missed} frames; {where}")
             was_landed = link.failsafe.landed
             rpm = failsafe_step(cfg.drone, cfg.control, cfg.sim, cfg.flight, link.failsafe, kin,
@@ -373,6 +390,16 @@ class WorldNode:
             if link.failsafe.landed and not was_landed and self.sim_time > link.failsafe.since:
                 self.event(EventKind.FAILSAFE_LANDED, d, f"at {np.round(kin.position, 2)}")
             self.physics.set_rpm(i, rpm)
+
+    def _fly_reference(self, i: int, link: Link) -> np.ndarray:
+        """Rotor speeds [RPM] for drone ``i`` now: the controller on its state of this frame
+        and its newest command's reference at this frame's time, braking on."""
+        assert link.braking is not None
+        s = self.physics.state(i)
+        kin = Kinematics.from_state(s.position, s.orientation, s.velocity, s.angular_velocity)
+        rpm, link.pid = control_step(self.cfg.drone, self.cfg.control, kin,
+                                     link.braking.at(self.sim_time), link.pid, self.frame_dt)
+        return rpm
 
     def step(self) -> None:
         """One control frame: hold the coordinator's tick of it (if due), publish states,

@@ -66,13 +66,29 @@ class DroneState:
             raise ValueError(f"orientation is not a unit quaternion (norm {norm:.4f})")
 
 
+# a controller reference: position [m], velocity [m/s], acceleration [m/s^2] (world), yaw [rad]
+Reference = tuple[float, float, float, float, float, float, float, float, float, float]
+MAX_POSITION_M = 1.0e4  # |x|, |y|, |z| of a reference
+MAX_AHEAD = 64  # vertices of the way ahead a command may carry
+MAX_AHEAD_M = 50.0  # how long [m] that way may be
+MAX_REF_SPEED = 50.0  # m/s, of a reference
+MAX_INTEGRAL = 1.0e3  # of the controller's integral
+
+
 @dataclass(frozen=True, slots=True)
 class RotorCommand:
     """Rotor speeds [RPM] for rotors 0..3 that answer the state of control frame ``frame``;
     ``release`` drops the drone's relief package at that frame; ``claim`` is the vertical
-    column the drone requests or flies in (``common.messages.traffic``; None: none)."""
+    column the drone requests or flies in (``common.messages.traffic``; None: none).
 
-    SCHEMA: ClassVar[int] = 3
+    What the world flies when later commands are late or do not come (``world.failsafe``):
+    ``reference``, the controller's setpoint the rotor speeds fly to at the next frame, and
+    ``integral``, the controller's memory after this frame (``common.control.PidState``); from
+    there the drone brakes to rest along ``ahead``, the vertices of its way past the
+    reference's position (rows x, y, z [m; world]; ``common.trajectory.Braking``). Sent in
+    the paced mode only; None and empty: lockstep, or on the ground with the motors off."""
+
+    SCHEMA: ClassVar[int] = 4
     KEY_ID_FIELD: ClassVar[str] = "sender"
 
     sender: str
@@ -80,6 +96,9 @@ class RotorCommand:
     rpm: Rpm4
     release: bool = False
     claim: Claim | None = None
+    reference: Reference | None = None
+    integral: Vec3 = (0.0, 0.0, 0.0)
+    ahead: tuple[Vec3, ...] = ()
 
     def check(self) -> None:
         check_frame(self.frame)
@@ -89,6 +108,26 @@ class RotorCommand:
             check_claim(self.claim, "claim")
             if self.claim[5] > self.frame:
                 raise ValueError(f"claim requested at frame {self.claim[5]}, after {self.frame}")
+        if max(map(abs, self.integral)) > MAX_INTEGRAL:
+            raise ValueError(f"integral {self.integral} beyond {MAX_INTEGRAL:g}")
+        if self.reference is None:
+            if self.ahead:
+                raise ValueError("a way ahead without a reference")
+            return
+        ref = np.asarray(self.reference)
+        if np.abs(ref[:3]).max() > MAX_POSITION_M:
+            raise ValueError(f"reference position {ref[:3]} beyond {MAX_POSITION_M:g} m")
+        if np.linalg.norm(ref[3:6]) > MAX_REF_SPEED:
+            raise ValueError(f"reference velocity {ref[3:6]} faster than {MAX_REF_SPEED:g} m/s")
+        if np.linalg.norm(ref[6:9]) > 10 * MAX_REF_SPEED:
+            raise ValueError(f"reference acceleration {ref[6:9]} beyond {10 * MAX_REF_SPEED:g}")
+        if len(self.ahead) > MAX_AHEAD:
+            raise ValueError(f"{len(self.ahead)} vertices ahead, more than {MAX_AHEAD}")
+        if self.ahead:
+            way = np.vstack([ref[:3], np.asarray(self.ahead, float)])
+            length = float(np.linalg.norm(np.diff(way, axis=0), axis=1).sum())
+            if length > MAX_AHEAD_M:
+                raise ValueError(f"the way ahead is {length:.1f} m, longer than {MAX_AHEAD_M:g}")
 
 
 @dataclass(frozen=True, slots=True)

@@ -210,7 +210,8 @@ def test_with_the_rescue_drone_killed_on_its_way_a_scout_delivers_the_relief(
 def test_a_paced_mission_ends_when_the_coordinator_says_so(repo_root, tmp_path, mission
                                                           ) -> None:
     """Paced to the wall clock (``--realtime``) the world reads no ticks: the coordinator's
-    final status ends it, and every process exits."""
+    final status ends it, and every process exits by itself (an agent at the coordinator's
+    final tick: the world does not fly on to its frame)."""
     proc = launch(repo_root, "--no-dashboard", "--no-figures", *PACED, "--realtime", "1",
                   "--mission", mission, "--run-dir", str(tmp_path))
     _, err = proc.communicate(timeout=180)
@@ -218,3 +219,5 @@ def test_a_paced_mission_ends_when_the_coordinator_says_so(repo_root, tmp_path, 
     report = json.loads((tmp_path / "report.json").read_text())
     assert report["outcome"] == "complete" and report["collisions"] == 0
     assert report["sim_time_s"] < 40  # stopped at the end, not at sim.max_sim_time_s
+    assert "died" not in report["verdict"] and "stopped" not in report["verdict"], report[
+        "verdict"]

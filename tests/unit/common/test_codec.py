@@ -155,6 +155,30 @@ def test_decode_error_gives_the_reason(mutate, reason: str) -> None:
         decode(RotorCommand, msgpack.packb(body))
 
 
+REF = (1.0, 2.0, 3.0, 0.5, 0.0, 0.0, 0.1, 0.0, 0.0, 0.2)  # at (1, 2, 3) m, 0.5 m/s along x
+
+
+@pytest.mark.parametrize("change, reason", [
+    ({"reference": None, "ahead": [[2.0, 2.0, 3.0]]}, "a way ahead without a reference"),
+    ({"ahead": [[1.0 + 30.0 * (k % 2), 2.0, 3.0] for k in range(1, 3)]}, "longer than 50"),
+    ({"ahead": [[1.0, 2.0, 3.0]] * 65}, "more than 64"),
+    ({"reference": [2e4, *REF[1:]]}, "reference position"),
+    ({"reference": [*REF[:3], 60.0, *REF[4:]]}, "faster than 50"),
+    ({"reference": [*REF[:6], 1e4, *REF[7:]]}, "reference acceleration"),
+    ({"integral": [0.0, 2e3, 0.0]}, "integral"),
+    ({"reference": [*REF[:9], math.nan]}, "RotorCommand.reference"),
+])
+def test_a_command_whose_reference_the_world_would_fly_badly_is_refused(change: dict,
+                                                                         reason: str) -> None:
+    good = RotorCommand("d1", 7, (1.0, 2.0, 3.0, 4.0), reference=REF, integral=(0.1, 0, 0),
+                        ahead=((1.5, 2.0, 3.0), (1.5, 2.5, 3.0)))
+    body = msgpack.unpackb(encode(good))
+    assert decode(RotorCommand, msgpack.packb(body)) == good
+    body.update(change)
+    with pytest.raises(DecodeError, match=reason):
+        decode(RotorCommand, msgpack.packb(body))
+
+
 def test_a_non_unit_quaternion_is_rejected() -> None:
     msg = DroneState(WORLD, "d1", 0, 0.0, (0, 0, 0), (0, 0, 0, 1), (0, 0, 0), (0, 0, 0), False)
     body = msgpack.unpackb(encode(msg))

@@ -9,6 +9,7 @@ from world.checks import (
     DROP_EVERY_S,
     command_fault,
     command_late,
+    reference_fault,
     release_fault,
     status_fault,
 )
@@ -67,3 +68,12 @@ def test_a_status_may_be_stamped_up_to_one_frame_ahead_of_the_world() -> None:
     assert status_fault(status(0.5), 23, 5 / 240) is None  # 23 * dt + dt rounds below 0.5
     assert status_fault(status(now + 2 * DT), 480, DT) == (
         f"sim time {now + 2 * DT} is in the future (now {now})")
+
+
+def test_a_reference_far_from_its_drone_is_refused() -> None:
+    ref = (3.0, 4.0, 2.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    near = RotorCommand("d1", 1, (1.0, 1.0, 1.0, 1.0), reference=ref)
+    assert reference_fault(near, (3.0, 4.5, 2.0)) is None
+    assert reference_fault(near, (0.0, 0.0, 0.0)) == (
+        "reference at (3.00, 4.00, 2.00) is more than 5 m from the drone")
+    assert reference_fault(cmd(1), (100.0, 0.0, 0.0)) is None  # (none: on the ground)

@@ -1,5 +1,5 @@
-"""The failsafe the world flies for a silent agent: hold where it is, then land slowly, motors
-off on the ground (and never in the air)."""
+"""The failsafe the world flies for a silent agent: brake to rest along its way (or hold where
+it is), then land slowly, motors off on the ground (and never in the air)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from common.config import load_config
-from common.control import Kinematics
+from common.control import Kinematics, PidState, control_step
+from common.trajectory import Braking, Leg, stop_distance
 from world.failsafe import Failsafe, failsafe_step, on_ground
 from world.physics import Physics
 
@@ -22,6 +23,11 @@ def kin(z: float, vz: float = 0.0) -> Kinematics:
     """Level, not turning, at (1, 1, z) [m], climbing at ``vz`` [m/s]."""
     return Kinematics.from_state((1.0, 1.0, z), (0.0, 0.0, 0.0, 1.0), (0.0, 0.0, vz),
                                  (0.0, 0.0, 0.0))
+
+
+def _state(physics: Physics) -> Kinematics:
+    s = physics.state(0)
+    return Kinematics.from_state(s.position, s.orientation, s.velocity, s.angular_velocity)
 
 
 def step(fs: Failsafe, state: Kinematics, t: float) -> np.ndarray:
@@ -88,3 +94,37 @@ def test_flown_in_pybullet_it_holds_then_descends_slowly_and_switches_off_on_the
     assert np.all(low[:first] > 0.0)  # the motors ran until it had touched down
     assert np.all(low[first:] == 0.0)  # and stayed off after
     assert z[first] < REST + FLIGHT.landed_height_m + 0.01
+
+
+def test_flown_in_pybullet_a_cruising_drone_brakes_to_rest_along_its_way_round_a_corner(
+        ) -> None:
+    """At 0.7 m/s along x (as fast as a follower takes it, ``agents.follow``), the commands
+    stop 0.1 m before a right-angled corner: the world brakes it along its way, round the
+    corner, to rest where its reference does, holds there, and never strays from the way."""
+    start, speed = (0.0, 0.0, 2.0), 0.7
+    leg = Leg(start, (20.0, 0.0, 2.0), speed, 1.0)
+    with Physics(PARAMS, SIM.physics_hz, [start]) as physics:
+        pid, t = PidState(), 0.0
+        while t < leg.duration / 2:  # up to speed
+            rpm, pid = control_step(PARAMS, GAINS, _state(physics), leg.at(t), pid, DT)
+            physics.set_rpm(0, rpm)
+            physics.step(SIM.steps_per_frame)
+            t += DT
+        last = leg.at(t)
+        corner = last.position + [0.1, 0.0, 0.0]
+        braking = Braking(last, np.array([corner, corner + [0.0, 3.0, 0.0]]), t)
+        fs = Failsafe(braking.rest.copy(), t, pid, braking=braking)
+        record = []
+        for _ in range(int((braking.duration + 1.0) / DT)):
+            state = _state(physics)
+            physics.set_rpm(0, step(fs, state, t))
+            physics.step(SIM.steps_per_frame)
+            t += DT
+            record.append(state.position.copy())
+    path = np.array(record)
+    assert braking.rest[1] - corner[1] == pytest.approx(stop_distance(speed) - 0.1, abs=1e-6)
+    off = np.minimum(np.abs(path[:, 1] - corner[1]) + np.maximum(path[:, 0] - corner[0], 0.0),
+                     np.abs(path[:, 0] - corner[0]) + np.maximum(corner[1] - path[:, 1], 0.0))
+    assert off.max() < 0.1  # on the way: along x up to the corner, then along y
+    assert path[:, 1].max() < braking.rest[1] + 0.1  # not past where it was to stop
+    assert np.linalg.norm(path[-1] - braking.rest) < 0.05 and not fs.landed  # holding there
