@@ -3,8 +3,9 @@
 A map update is checked when it arrives (it must fit the replica, and its ``seq`` the sim time)
 and then held (``agents.inputs``) until a tick lets it in; one the coordinator's updates can no
 longer bring (a gap) is made up by a snapshot asked of its queryable. The inflated grids are
-rebuilt from the replica at the first tick after an occupied cell changed: with the map's
-updates at ``map.update_hz`` (5 Hz), a trunk's side first seen blocks a path within one update.
+updated from the replica (``common.inflation``: only around the cells that changed) at the
+first tick after an occupied cell changed: with the map's updates at ``map.update_hz`` (5 Hz),
+a trunk's side first seen blocks a path within one update.
 (Rebuilding at most every 0.5 s let a scout follow a path 0.03 m past a trunk's side it had
 just seen, into it: default mission, seed 6, d2.)
 """
@@ -19,8 +20,9 @@ from agents.validation import seq_problem
 from common.bus import Bus
 from common.config import MissionConfig
 from common.grid import GridGeometry
+from common.inflation import Inflation
 from common.messages import MapSnapshot, MapUpdate
-from common.occupancy import BlockedGrid, blocked_grids
+from common.occupancy import BlockedGrid
 from common.replica import MapReplica
 
 
@@ -39,6 +41,9 @@ class MapLink:
         self.replica = MapReplica(GridGeometry(cfg.forest.width_m, cfg.forest.height_m,
                                                cfg.map.resolution_m))
         self._dirty = True  # the inflated map must be (re)built from the replica
+        inflation = cfg.planning.inflation_m
+        self._inflation = Inflation(self.replica.geometry,
+                                    (inflation, inflation + cfg.planning.slack_m))
 
     def file(self, update: MapUpdate, sim_time: float) -> None:
         """Check ``update`` as it arrives (``sim_time``: the newest state's [s]) and hold it
@@ -73,9 +78,7 @@ class MapLink:
         if not self._dirty:
             return None
         self._dirty = False
-        inflation = self.cfg.planning.inflation_m
-        check, plan = blocked_grids(self.replica.geometry, self.replica.states,
-                                    (inflation, inflation + self.cfg.planning.slack_m))
+        check, plan = self._inflation.update(self.replica.states)
         return check, plan
 
     def _check_seq(self, seq: int, sim_time: float) -> None:

@@ -25,20 +25,22 @@ from common.grid import Cell, GridGeometry
 CELL_HALF_DIAGONAL = math.sqrt(2) / 2
 MARGIN_CELLS = 2 * CELL_HALF_DIAGONAL  # the obstacle in its cell, the point in its cell
 CIRCLE_MARGIN_CELLS = CELL_HALF_DIAGONAL  # exact circles: only the point in its cell
+STEPS_CAP = 16  # clearance steps are capped at this many cells (``room`` reads no further)
 
 
 @dataclass(frozen=True)
 class BlockedGrid:
     """Blocked flags of an ``nx`` x ``ny`` grid of cells of ``res`` [m] from the world origin,
     and ``steps``: per cell, the distance from its centre to the nearest blocked cell's centre
-    in whole cells (floored, 0 if blocked). Only the box ``bounds`` [m; world] may be used;
-    everything outside it counts as blocked (a local map slice is the same grid, smaller box)."""
+    in whole cells (floored, 0 if blocked, at most ``STEPS_CAP``). Only the box ``bounds`` [m;
+    world] may be used; everything outside it counts as blocked (a local map slice is the same
+    grid, smaller box)."""
 
     res: float
     nx: int
     ny: int
     flags: bytes  # row-major, 1 = blocked
-    steps: bytes  # row-major clearance in whole cells, capped at 255 (0 = blocked)
+    steps: bytes  # row-major clearance in whole cells, capped at STEPS_CAP (0 = blocked)
     bounds: tuple[float, float, float, float]  # xmin, ymin, xmax, ymax
 
     def _inside(self, x: float, y: float) -> bool:
@@ -53,7 +55,7 @@ class BlockedGrid:
 
     def room(self, x: float, y: float) -> float:
         """How far [m] the cell of (x, y) lies from the nearest blocked cell (centre to centre,
-        in whole cells); 0 when it is blocked or outside the bounds."""
+        in whole cells, up to ``STEPS_CAP``); 0 when it is blocked or outside the bounds."""
         if self.blocked(x, y):
             return 0.0
         return self.steps[math.floor(y / self.res) * self.nx + math.floor(x / self.res)] * self.res
@@ -124,10 +126,10 @@ def _grid(geometry: GridGeometry, blocked: np.ndarray) -> BlockedGrid:
     if blocked.any():
         cells = np.floor(distance_transform_edt(~blocked))
     else:
-        cells = np.full(blocked.shape, 255.0)
+        cells = np.full(blocked.shape, float(STEPS_CAP))
     cells[blocked] = 0
     return BlockedGrid(res, geometry.nx, geometry.ny, blocked.astype(np.uint8).tobytes(),
-                       np.minimum(cells, 255).astype(np.uint8).tobytes(),
+                       np.minimum(cells, STEPS_CAP).astype(np.uint8).tobytes(),
                        (0.0, 0.0, geometry.nx * res, geometry.ny * res))
 
 
