@@ -139,6 +139,17 @@ def blocked_from_map(geometry: GridGeometry, states: np.ndarray,
     return blocked_grids(geometry, states, (inflation_m,))[0]
 
 
+def blocked_cells(geometry: GridGeometry, states: np.ndarray, inflation_m: float) -> np.ndarray:
+    """``blocked_from_map``'s flags alone, as a (ny, nx) bool array: one distance transform,
+    no clearance steps."""
+    occupied = np.asarray(states).reshape(geometry.shape) == Cell.OCCUPIED
+    if not occupied.any():
+        return occupied
+    distance = distance_transform_edt(~occupied) * geometry.resolution_m
+    out: np.ndarray = distance <= inflation_m + MARGIN_CELLS * geometry.resolution_m
+    return out
+
+
 def blocked_grids(geometry: GridGeometry, states: np.ndarray,
                   inflations_m: tuple[float, ...]) -> list[BlockedGrid]:
     """``blocked_from_map`` for several inflations [m] at the cost of one distance transform

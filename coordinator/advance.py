@@ -6,12 +6,10 @@ from __future__ import annotations
 
 import logging
 
-import numpy as np
-
 from common.config import MissionConfig
 from common.layout import BASE_XY
 from common.messages import MissionPhase
-from common.occupancy import blocked_from_map
+from common.occupancy import blocked_cells
 from coordinator.dispatch import Dispatcher
 from coordinator.mapping import SharedMap
 from coordinator.state import REACH_EVERY_S, CoordinatorState
@@ -44,9 +42,8 @@ def judge_reachability(shared: SharedMap, d: Dispatcher, inflation_m: float, t: 
     base: cells with none, or cut off, are unreachable from sim time ``t`` [s] on; a cell whose
     centre is blocked gets its waypoint moved to the nearest joined ground. The dispatcher
     drops them from the tours."""
-    blocked = blocked_from_map(shared.geometry, shared.published, inflation_m)
-    flags = np.frombuffer(blocked.flags, np.uint8).reshape(shared.geometry.shape)
-    found, moved = d.coverage.judge_reachability(shared.geometry, flags.astype(bool), BASE_XY)
+    blocked = blocked_cells(shared.geometry, shared.published, inflation_m)
+    found, moved = d.coverage.judge_reachability(shared.geometry, blocked, BASE_XY)
     for flat, why in found:
         log.info("cell %s unreachable: %s", d.coverage.cell_id(flat), why)
         d.cell_unreachable(t, flat, why)

@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from common.grid import GridGeometry
-from common.occupancy import blocked_from_circles
+from common.grid import Cell, GridGeometry
+from common.occupancy import blocked_cells, blocked_from_circles, blocked_from_map
 
 GEOMETRY = GridGeometry(30.0, 30.0, 0.1)
 Y0, Y1 = 5.0, 9.5  # [m]
@@ -66,3 +66,13 @@ def test_a_segment_ending_on_a_cell_corner_is_judged_alike_both_ways() -> None:
     assert flags[140, 139] == 1 and flags[140, 140] == 0  # beside the corner, blocked
     a, b = (13.774405406902394, 13.772587580927095), (14.0, 14.0)
     assert grid.segment_free(*a, *b) and grid.segment_free(*b, *a)
+
+
+def test_blocked_cells_are_the_flags_of_the_whole_grid() -> None:
+    """The reachability's cheaper half: the flags without the clearance steps."""
+    g = GridGeometry(6.0, 4.0, 0.1)
+    states = np.full(g.size, Cell.FREE, np.uint8)
+    assert not blocked_cells(g, states, 0.25).any()
+    states.reshape(g.shape)[[5, 20, 33], [7, 40, 58]] = Cell.OCCUPIED
+    flags = np.frombuffer(blocked_from_map(g, states, 0.25).flags, np.uint8).reshape(g.shape)
+    assert np.array_equal(blocked_cells(g, states, 0.25), flags.astype(bool))
