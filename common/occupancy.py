@@ -142,7 +142,7 @@ def blocked_from_map(geometry: GridGeometry, states: np.ndarray,
 def blocked_cells(geometry: GridGeometry, states: np.ndarray, inflation_m: float) -> np.ndarray:
     """``blocked_from_map``'s flags alone, as a (ny, nx) bool array: one distance transform,
     no clearance steps."""
-    occupied = np.asarray(states).reshape(geometry.shape) == Cell.OCCUPIED
+    occupied: np.ndarray = np.asarray(states).reshape(geometry.shape) == Cell.OCCUPIED
     if not occupied.any():
         return occupied
     distance = distance_transform_edt(~occupied) * geometry.resolution_m

@@ -382,7 +382,8 @@ class WorldNode:
                                          self.sim_time, link.pid, braking=b)
                 link.failsafe_frame = self.frame
                 grounded = on_ground(cfg.drone, cfg.flight, kin)
-                where = "on the ground" if grounded else "braking to rest, holding, then landing"
+                where = ("on the ground" if grounded else "holding, then landing" if b is None
+                         else "braking to rest along its way, holding, then landing")
                 self.event(EventKind.FAILSAFE, d, f"no command for {link.missed} frames; {where}")
             was_landed = link.failsafe.landed
             rpm = failsafe_step(cfg.drone, cfg.control, cfg.sim, cfg.flight, link.failsafe, kin,
