@@ -72,6 +72,19 @@ def makespan(tours: Mapping[str, Sequence[Cell]], starts: Mapping[str, Point], c
                 for d, t in tours.items()), default=0.0)
 
 
+def makespan_lower_bound(cells: Collection[Cell], starts: Mapping[str, Point],
+                         cell_m: float) -> float:
+    """A makespan [m] no allocation in which every drone flies can beat: at least the mean
+    tour cost, and the N tours fly at least n - N cell-to-cell legs of ``cell_m`` each plus N
+    transits to N distinct first cells (the cheapest such choice). Turns are left out, so the
+    bound is loose by a few turns per drone."""
+    centres = (np.array(sorted(cells), dtype=float) + 0.5) * cell_m
+    at = np.array(list(starts.values()), dtype=float)
+    transit = np.hypot(*(centres[None] - at[:, None]).transpose(2, 0, 1))
+    rows, cols = linear_sum_assignment(transit)
+    return float(((len(centres) - len(at)) * cell_m + transit[rows, cols].sum()) / len(at))
+
+
 def _sweep(cells: Collection[Cell], axis: int, descending: bool, forward: bool) -> list[Cell]:
     """Boustrophedon order of ``cells``: lines of constant coordinate ``axis`` (1: rows, 0:
     columns) taken in turn, the first one run ``forward`` (increasing), each next one from its end

@@ -8,9 +8,14 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from scipy.optimize import linear_sum_assignment
 
-from coordinator.balanced import balanced_tours, makespan, tour_cost, tour_turns
+from coordinator.balanced import (
+    balanced_tours,
+    makespan,
+    makespan_lower_bound,
+    tour_cost,
+    tour_turns,
+)
 from coordinator.bfs import bfs_multi_drones
 
 
@@ -70,15 +75,7 @@ def neighbour_share(tours) -> float:
 
 
 def lower_bound(cells, starts, cell_m=CELL_M) -> float:
-    """A makespan no allocation in which every drone flies can beat [m]: the makespan is at least
-    the mean tour cost, and the N tours fly >= (n - N) cell-to-cell legs of >= cell_m each plus
-    N transits to N distinct first cells (cheapest such choice: linear_sum_assignment); turns
-    are left out, so the bound is loose by a few turns per drone."""
-    centres = (np.array(sorted(cells), dtype=float) + 0.5) * cell_m
-    at = np.array(list(starts.values()), dtype=float)
-    transit = np.hypot(*(centres[None] - at[:, None]).transpose(2, 0, 1))
-    rows, cols = linear_sum_assignment(transit)
-    return ((len(cells) - len(starts)) * cell_m + transit[rows, cols].sum()) / len(starts)
+    return makespan_lower_bound(cells, starts, cell_m)
 
 
 def leftovers_with_holes(seed: int, share: float = 0.15) -> set:
