@@ -150,6 +150,21 @@ class _Order:
         return np.minimum(fwd, back)
 
 
+    def stretch_cost(self, start: np.ndarray, i: int, j: int, tc: float) -> float:
+        """``stretch_costs(start, i, tc)[j - i]`` alone, as cheaply as one entry can be."""
+        p = self.centres
+        k = slice(j, j + 1)
+        turned = self.turns[j - 1] - self.turns[i] if j > i else 0.0
+        inside = self.length[k] - self.length[i] + tc / _QUARTER * np.array([turned])
+        to_i, to_j = p[i] - start, p[k] - start
+        fwd = np.hypot(*to_i) + inside
+        back = np.hypot(to_j[:, 0], to_j[:, 1]) + inside
+        if j > i:
+            fwd += tc / _QUARTER * _angle(to_i, p[i + 1] - p[i])
+            back += tc / _QUARTER * _angle(to_j, p[j - 1:j] - p[k])
+        return float(np.minimum(fwd, back)[0])
+
+
 def _split(order: _Order, starts: np.ndarray, budget: float, tc: float) -> list[int]:
     """Greedy cut of the order into consecutive stretches, one per start in turn, each as long as
     its cost stays within ``budget`` [m]; the cut indices (len(starts) + 1 of them)."""
@@ -205,7 +220,7 @@ def _assign_stretches(cells: Sequence[Cell], starts: np.ndarray, cell_m: float,
         cost = np.zeros((len(starts), len(starts)))
         for c, (i, j) in enumerate(zip(cuts, cuts[1:])):
             if j > i:
-                cost[:, c] = [order.stretch_costs(s, i, tc)[j - i - 1] for s in starts]
+                cost[:, c] = [order.stretch_cost(s, i, j - 1, tc) for s in starts]
         col = _bottleneck_assignment(cost)
         spread = float(cost[np.arange(len(starts)), col].max())
         if best is None or spread < best[0]:

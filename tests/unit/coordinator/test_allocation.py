@@ -10,6 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from coordinator.balanced import (
+    _Order,
     balanced_tours,
     makespan,
     makespan_lower_bound,
@@ -205,3 +206,15 @@ def test_far_apart_starts_each_take_the_cells_near_them() -> None:
         first = tours[drone][0]
         assert np.hypot(*np.subtract(starts[drone], ((first[0] + 0.5) * 3, (first[1] + 0.5) * 3))) \
             < CELL_M
+
+
+@given(st.integers(0, 2**32 - 1))
+def test_one_stretch_s_cost_is_that_entry_of_all_of_them(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    order = _Order.of([tuple(c) for c in rng.integers(0, 12, (int(rng.integers(1, 30)), 2))],
+                      CELL_M)
+    start, tc = rng.uniform(-5, 40, 2), float(rng.uniform(0, 3))
+    i = int(rng.integers(0, len(order.centres)))
+    every = order.stretch_costs(start, i, tc)
+    assert [order.stretch_cost(start, i, j, tc) for j in range(i, len(order.centres))] == list(
+        every)  # the same floats, bit for bit
