@@ -29,12 +29,12 @@ def way_ahead(sp: Setpoint, navigator: Navigator | None, leg_end: Vec3 | None) -
     """The vertices past ``sp``'s position along which the drone would brake to rest
     (``common.trajectory.Braking``; rows x, y, z [m; world]): along the path the
     ``navigator`` follows, else straight on along ``sp``'s velocity, not past ``leg_end``."""
-    reach = stop_distance(float(np.linalg.norm(sp.velocity))) + STOP_MARGIN_M
+    speed = float(np.linalg.norm(sp.velocity))
+    reach = stop_distance(speed) + STOP_MARGIN_M
     here = np.asarray(sp.position, float)
     if navigator is not None:
         xy = navigator.way_ahead(here[:2], reach)
         return np.column_stack([xy, np.full(len(xy), here[2])])
-    speed = float(np.linalg.norm(sp.velocity))
     if speed <= 0.0:
         return np.zeros((0, 3))
     if leg_end is not None:

@@ -17,7 +17,7 @@ import numpy as np
 from scipy.ndimage import binary_dilation, distance_transform_edt, find_objects, label
 
 from common.grid import Cell, GridGeometry
-from common.occupancy import MARGIN_CELLS, STEPS_CAP, BlockedGrid
+from common.occupancy import MARGIN_CELLS, STEPS_CAP, BlockedGrid, clearance_steps
 
 TILE = 16  # cells per side of the tiles changes are gathered in
 FULL_SHARE = 0.05  # more of the map's cells changed than this: rebuild it all
@@ -61,14 +61,6 @@ def _distance(free: np.ndarray) -> np.ndarray:
     return distance_transform_edt(free)  # type: ignore[no-any-return]
 
 
-def _steps(blocked: np.ndarray) -> np.ndarray:
-    """Clearance in whole cells, capped at ``STEPS_CAP``, 0 where blocked (as ``_grid``)."""
-    cells = np.minimum(np.floor(_distance(~blocked)), STEPS_CAP)
-    cells[blocked] = 0
-    out: np.ndarray = cells.astype(np.uint8)
-    return out
-
-
 class Inflation:
     """The grids of ``blocked_grids(geometry, states, inflations_m)`` for successive maps."""
 
@@ -101,7 +93,7 @@ class Inflation:
         distance = _distance(~occupied) * self.geometry.resolution_m
         for k, reach in enumerate(self._reach):
             self._blocked[k] = distance <= reach
-            self._steps[k] = _steps(self._blocked[k])
+            self._steps[k] = clearance_steps(self._blocked[k])
 
     def _flags_near(self, box: tuple[slice, slice], occupied: np.ndarray,
                     moved: list[np.ndarray]) -> None:
@@ -121,7 +113,7 @@ class Inflation:
         shape = self._blocked[k].shape
         near = _grown(box, STEPS_CAP + 1, shape)
         window = _grown(near, STEPS_CAP + 1, shape)
-        self._steps[k][near] = _steps(self._blocked[k][window])[_inner(window, near)]
+        self._steps[k][near] = clearance_steps(self._blocked[k][window])[_inner(window, near)]
 
     def _grid(self, k: int) -> BlockedGrid:
         g = self.geometry

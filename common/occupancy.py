@@ -121,15 +121,22 @@ class BlockedGrid:
         return BlockedGrid(self.res, self.nx, self.ny, self.flags, self.steps, box)
 
 
-def _grid(geometry: GridGeometry, blocked: np.ndarray) -> BlockedGrid:
-    res = geometry.resolution_m
+def clearance_steps(blocked: np.ndarray) -> np.ndarray:
+    """Per cell of the bool array ``blocked``, the distance from its centre to the nearest
+    blocked cell's centre in whole cells (floored, 0 if blocked, at most ``STEPS_CAP``)."""
     if blocked.any():
         cells = np.floor(distance_transform_edt(~blocked))
     else:
         cells = np.full(blocked.shape, float(STEPS_CAP))
     cells[blocked] = 0
+    out: np.ndarray = np.minimum(cells, STEPS_CAP).astype(np.uint8)
+    return out
+
+
+def _grid(geometry: GridGeometry, blocked: np.ndarray) -> BlockedGrid:
+    res = geometry.resolution_m
     return BlockedGrid(res, geometry.nx, geometry.ny, blocked.astype(np.uint8).tobytes(),
-                       np.minimum(cells, STEPS_CAP).astype(np.uint8).tobytes(),
+                       clearance_steps(blocked).tobytes(),
                        (0.0, 0.0, geometry.nx * res, geometry.ny * res))
 
 

@@ -374,8 +374,7 @@ class WorldNode:
                 if link.braking is not None:
                     self.physics.set_rpm(i, self._fly_reference(i, link))
                 continue  # (on the ground: keeps its last command)
-            s = self.physics.state(i)
-            kin = Kinematics.from_state(s.position, s.orientation, s.velocity, s.angular_velocity)
+            kin = self._kinematics(i)
             if link.failsafe is None:
                 b = link.braking
                 link.failsafe = Failsafe(kin.position.copy() if b is None else b.rest.copy(),
@@ -396,11 +395,13 @@ class WorldNode:
         """Rotor speeds [RPM] for drone ``i`` now: the controller on its state of this frame
         and its newest command's reference at this frame's time, braking on."""
         assert link.braking is not None
-        s = self.physics.state(i)
-        kin = Kinematics.from_state(s.position, s.orientation, s.velocity, s.angular_velocity)
-        rpm, link.pid = control_step(self.cfg.drone, self.cfg.control, kin,
+        rpm, link.pid = control_step(self.cfg.drone, self.cfg.control, self._kinematics(i),
                                      link.braking.at(self.sim_time), link.pid, self.frame_dt)
         return rpm
+
+    def _kinematics(self, i: int) -> Kinematics:
+        s = self.physics.state(i)
+        return Kinematics.from_state(s.position, s.orientation, s.velocity, s.angular_velocity)
 
     def step(self) -> None:
         """One control frame: hold the coordinator's tick of it (if due), publish states,
