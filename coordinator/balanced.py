@@ -74,15 +74,27 @@ def makespan(tours: Mapping[str, Sequence[Cell]], starts: Mapping[str, Point], c
 
 def makespan_lower_bound(cells: Collection[Cell], starts: Mapping[str, Point],
                          cell_m: float) -> float:
-    """A makespan [m] no allocation in which every drone flies can beat: at least the mean
-    tour cost, and the N tours fly at least n - N cell-to-cell legs of ``cell_m`` each plus N
-    transits to N distinct first cells (the cheapest such choice). Turns are left out, so the
-    bound is loose by a few turns per drone."""
+    """A makespan [m] no allocation in which every drone flies can beat; the larger of two
+    bounds, turns left out of both:
+
+    - the mean: the N tours fly at least n - N cell-to-cell legs of ``cell_m`` each plus N
+      transits to N distinct first cells (the cheapest such choice), so the costliest flies at
+      least their mean;
+    - the far cells (transit counted): take the m cells at least r from every start. A drone
+      that scans k of them flies r to the first and ``cell_m`` at least from each to the next
+      (centres are that far apart), so r + (k - 1) ``cell_m``; some drone scans ceil(m / N)
+      of them. The bound is the largest such figure over r (each cell's distance)."""
     centres = (np.array(sorted(cells), dtype=float) + 0.5) * cell_m
     at = np.array(list(starts.values()), dtype=float)
+    if not len(centres):
+        return 0.0
     transit = np.hypot(*(centres[None] - at[:, None]).transpose(2, 0, 1))
     rows, cols = linear_sum_assignment(transit)
-    return float(((len(centres) - len(at)) * cell_m + transit[rows, cols].sum()) / len(at))
+    mean = ((len(centres) - len(at)) * cell_m + transit[rows, cols].sum()) / len(at)
+    far = np.sort(transit.min(axis=0))[::-1]  # r of each cell, farthest first
+    beyond = np.arange(1, len(far) + 1)  # cells at least that far
+    ring = far + (np.ceil(beyond / len(at)) - 1) * cell_m
+    return float(max(mean, ring.max()))
 
 
 def _sweep(cells: Collection[Cell], axis: int, descending: bool, forward: bool) -> list[Cell]:

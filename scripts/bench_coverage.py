@@ -100,7 +100,7 @@ def figures(rows: list[dict], summary: list[dict], out: Path) -> None:
                     marker=marker, label=f"{allocator} (median)")
     bound = sorted({(s["drones"], s["lower_bound_s"]) for s in summary if s["lower_bound_s"]})
     if bound:
-        ax.plot(*zip(*bound), "k--", label="lower bound A/(N W v)")
+        ax.plot(*zip(*bound), "k--", label="lower bound (sweep and transit)")
     ax.set_xlabel("scouts N")
     ax.set_ylabel("coverage time [sim s]")
     ax.set_yscale("log")

@@ -66,20 +66,21 @@ def map_quality(geometry: GridGeometry, states: np.ndarray, trees: np.ndarray,
 
 
 def ground_coverage(run_dir: Path, cell_m: float, unreachable: list[tuple[int, int]],
-                    width: float, height: float) -> dict[str, float]:
-    """``coverage_of`` what the world's detectors saw (its ``coverage.npz``)."""
+                    width: float, height: float) -> tuple[dict[str, float], np.ndarray]:
+    """``coverage_of`` what the world's detectors saw (its ``coverage.npz``), and the points
+    (k, 2) [m; world] of the ground there was to see."""
     saved = np.load(run_dir / "coverage.npz")
-    return coverage_of(saved["seen_by"], saved["free"].astype(bool), float(saved["resolution"]),
-                       cell_m, unreachable, width, height)
+    free, res = saved["free"].astype(bool), float(saved["resolution"])
+    wanted = wanted_ground(free, res, cell_m, unreachable, width, height)
+    rows, cols = np.nonzero(wanted)
+    points = np.column_stack([(cols + 0.5) * res, (rows + 0.5) * res])
+    return coverage_of(saved["seen_by"], wanted, res), points
 
 
-def coverage_of(seen_by: np.ndarray, free: np.ndarray, res: float, cell_m: float,
-                unreachable: list[tuple[int, int]], width: float, height: float
-                ) -> dict[str, float]:
-    """The fraction of the free ground in reachable coverage cells that some detector saw, and
-    the overlap. ``seen_by`` (ny, nx) holds per ground raster point (``res`` [m] apart) the bit
-    mask of the drones that saw it; ``free`` marks the points outside trunks; ``unreachable``
-    lists coverage cells (col, row) of ``cell_m`` [m]."""
+def wanted_ground(free: np.ndarray, res: float, cell_m: float,
+                  unreachable: list[tuple[int, int]], width: float, height: float) -> np.ndarray:
+    """The ground raster points (``res`` [m] apart) there is to see: outside trunks (``free``)
+    and in reachable coverage cells (``unreachable`` lists cells (col, row) of ``cell_m``)."""
     ny, nx = free.shape
     xs, ys = (np.arange(nx) + 0.5) * res, (np.arange(ny) + 0.5) * res
     cells = GridGeometry(width, height, cell_m)
@@ -87,7 +88,15 @@ def coverage_of(seen_by: np.ndarray, free: np.ndarray, res: float, cell_m: float
     reachable = np.ones(cells.size, bool)
     for c, r in unreachable:
         reachable[r * cells.nx + c] = False
-    wanted = free & reachable[np.maximum(owner, 0)].reshape(ny, nx) & (owner >= 0).reshape(ny, nx)
+    out: np.ndarray = (free & reachable[np.maximum(owner, 0)].reshape(ny, nx)
+                       & (owner >= 0).reshape(ny, nx))
+    return out
+
+
+def coverage_of(seen_by: np.ndarray, wanted: np.ndarray, res: float) -> dict[str, float]:
+    """The fraction of the ground to see (``wanted``, from ``wanted_ground``) that some detector
+    saw, and the overlap. ``seen_by`` (ny, nx) holds per ground raster point (``res`` [m]
+    apart) the bit mask of the drones that saw it."""
     seen = (seen_by != 0) & wanted
     counts = np.zeros(seen_by.shape, np.uint8)
     bits = seen_by.copy()
@@ -99,6 +108,24 @@ def coverage_of(seen_by: np.ndarray, free: np.ndarray, res: float, cell_m: float
     return {"area_fraction": float(seen.sum()) / max(int(wanted.sum()), 1),
             "free_area_m2": round(free_m2, 2), "seen_area_m2": round(float(seen.sum()) * area, 2),
             "overlap_area_m2": round(float(((counts > 1) & wanted).sum()) * area, 2)}
+
+
+def coverage_lower_bound(points: np.ndarray, point_m2: float, launches: np.ndarray,
+                         swath_m: float, speed_mps: float) -> float:
+    """A coverage time [s] no swarm of len(launches) scouts beats if each sweeps a swath of
+    ``swath_m`` at ``speed_mps`` at most from its launch point (x, y) [m]: for every distance
+    r, the flight out to r - swath_m / 2 plus the ground at least r from every launch point
+    (``points`` (k, 2) [m], ``point_m2`` each) over the swarm's sweep rate. At r = 0 that is
+    A_free / (N W v); larger r count the transit to the far ground."""
+    if not len(points):
+        return 0.0
+    rate = len(launches) * swath_m * speed_mps  # [m² / s]
+    r = np.full(len(points), np.inf)
+    for x, y in launches:
+        r = np.minimum(r, np.hypot(points[:, 0] - x, points[:, 1] - y))
+    r.sort()
+    beyond = (len(r) - np.arange(len(r))) * point_m2  # ground at least r[i] away [m²]
+    return float((np.maximum(r - swath_m / 2, 0.0) / speed_mps + beyond / rate).max())
 
 
 def planning_figures(run_dir: Path) -> tuple[dict, dict]:
@@ -217,10 +244,13 @@ def evaluate_run(run_dir: Path, wall_s: float | None = None) -> dict:
                      "collisions": len(v["collisions"]), "min_clearance_m": v["min_clearance_m"]}
     if mission:
         unreachable = [tuple(json.loads(k)) for k in mission["unreachable"]]
-        cover = ground_coverage(run_dir, mission["cell_m"], unreachable, geometry.width_m,
-                                geometry.height_m)
-        scouts = len(mission["drones"])
-        lower = cover["free_area_m2"] / (scouts * mission["cell_m"] * mission["speed_mps"])
+        cover, ground = ground_coverage(run_dir, mission["cell_m"], unreachable,
+                                        geometry.width_m, geometry.height_m)
+        tracks = np.load(run_dir / "trajectories.npz")
+        launches = np.array([tracks[d][0, 1:3] for d in mission["drones"] if d in tracks.files])
+        res = float(np.load(run_dir / "coverage.npz")["resolution"])
+        lower = coverage_lower_bound(ground, res * res, launches, mission["cell_m"],
+                                     mission["speed_mps"])
         report.update(
             allocator=mission["allocator"],
             coverage={**cover, "cells_total": mission["cells_total"],
@@ -231,7 +261,6 @@ def evaluate_run(run_dir: Path, wall_s: float | None = None) -> dict:
             coverage_over_lower_bound=(round(mission["coverage_time_s"] / lower, 3)
                                        if mission["coverage_time_s"] else None))
     if mission:
-        tracks = np.load(run_dir / "trajectories.npz")
         rescues = [r for path in sorted(run_dir.glob("agent_*.json"))
                    for r in json.loads(path.read_text()).get("rescues", [])]
         report["persons"] = rescue_figures(

@@ -34,7 +34,7 @@ from common.replica import MapReplica
 from common.ticks import LEAD_FRAMES
 from coordinator.recorder import RECORDING
 from coordinator.recording import Recording, read_recording
-from scripts.analysis.evaluation import coverage_of
+from scripts.analysis.evaluation import coverage_of, wanted_ground
 from world.coverage import RESOLUTION_M, GroundCoverage, detector_every
 from world.forest import Forest, mission_forest
 
@@ -226,5 +226,6 @@ def replayed_coverage_figures(log: MissionLog, cov: GroundCoverage) -> dict:
     """``coverage_of`` the replayed ground coverage ``cov``, over the cells the coordinator
     left reachable: comparable with the report's ``coverage``."""
     cfg = log.cfg
-    return coverage_of(cov.seen_by, cov.free, cov.resolution, cfg.coverage.cell_m,
-                       log.unreachable(), cfg.forest.width_m, cfg.forest.height_m)
+    wanted = wanted_ground(cov.free, cov.resolution, cfg.coverage.cell_m, log.unreachable(),
+                           cfg.forest.width_m, cfg.forest.height_m)
+    return coverage_of(cov.seen_by, wanted, cov.resolution)

@@ -130,7 +130,10 @@ def write_run(run_dir: Path) -> None:
 # - coverage: coverage cell (1, 0) (x 2..4, y 0..2) is unreachable, so of the 16 ground points
 #   the 4 in it and (1.5, 1.5) inside trunk 0 are left out: 11 wanted, 11 m^2. Seen among them:
 #   2 in row 0, 1 in row 1, 2 in row 2, 3 in row 3 = 8 (8 m^2); seen by both: (0.5, 2.5), 1 m^2.
-# - lower bound: 11 m^2 / (2 scouts * 2 m * 1 m/s) = 2.75 s; 5.5 s is 2.0 times it.
+# - lower bound: the sweep rate is 2 scouts * 2 m * 1 m/s = 4 m^2/s; all 11 m^2 take 2.75 s, but
+#   the 5 points at least 2.55 m from the launch point (1, 1) take the flight out to
+#   2.55 - 1 m (half the swath) and 5 m^2 more: 1.55 + 1.25 = 2.80 s, the largest; 5.5 s is
+#   1.965 times it.
 # - person 1: reported 0.1 m off; r1 comes within 0.5 + 0.05 m of the reported spot at 10 s
 #   (2.88, 3.5), flying sqrt(1.25) + sqrt(1.25) + 0.38 m, then straight to the person at
 #   (3.4, 3.4): sqrt(0.52^2 + 0.1^2) m; the optimum from (0.5, 3.5) is the straight line,
@@ -157,7 +160,7 @@ EXPECTED: dict[str, Any] = {
     "coverage": {"area_fraction": 8 / 11, "free_area_m2": 11.0, "seen_area_m2": 8.0,
                  "overlap_area_m2": 1.0, "cells_total": 4, "cells_scanned": 3,
                  "cells_unreachable": 1, "unreachable": {"[1, 0]": "inside obstacles"}},
-    "coverage_time_s": 5.5, "lower_bound_s": 2.75, "coverage_over_lower_bound": 2.0,
+    "coverage_time_s": 5.5, "lower_bound_s": 2.8, "coverage_over_lower_bound": 1.965,
     "persons": [
         {"id": 1, "true_position": [3.4, 3.4], "status": "delivered", "found_at_s": 6.0,
          "found_by": "d2", "position_error_m": 0.1, "dispatched_at_s": 7.0,

@@ -168,8 +168,8 @@ def test_leftovers_are_re_split_when_a_drone_leaves(done, leaving) -> None:
 
 
 def test_clustered_start_is_near_the_bound_and_beats_the_papers_bfs() -> None:
-    """10 x 10 cells of 3 m, 3 drones at (1, 1) m. The bound below is 99.6 m, so 1.25x allows
-    124.5 m: the paper's BFS (503.6 m measured) fails it, and so does cutting the same
+    """10 x 10 cells of 3 m, 3 drones at (1, 1) m. The bound below is 100.9 m, so 1.25x allows
+    126.1 m: the paper's BFS (503.6 m measured) fails it, and so does cutting the same
     serpentine into equal cell counts (133.3 m: the last drone pays the whole transit)."""
     starts = clustered(3)
     bound = lower_bound(GRID, starts)
@@ -178,7 +178,7 @@ def test_clustered_start_is_near_the_bound_and_beats_the_papers_bfs() -> None:
     sweep = [(c if r % 2 == 0 else 9 - c, r) for r in range(10) for c in range(10)]
     equal = makespan({d: sweep[34 * i:34 * (i + 1)] for i, d in enumerate(starts)}, starts,
                      CELL_M)
-    assert ours <= 1.25 * bound < min(bfs, equal)  # 116.0 m measured: 1.16x
+    assert ours <= 1.25 * bound < min(bfs, equal)  # 116.0 m measured: 1.15x
     print(f"bound {bound:.1f} m, ours {ours:.1f} m, equal counts {equal:.1f} m, BFS {bfs:.1f} m")
 
 
@@ -189,13 +189,13 @@ def test_clustered_start_beats_the_papers_bfs_for_any_swarm_size(drones) -> None
     ours = makespan(tours, starts, CELL_M)
     bfs = makespan(bfs_multi_drones((10, 10), drones), starts, CELL_M)
     assert ours < 0.5 * bfs  # 0.41x, 0.27x, 0.23x, 0.28x measured
-    assert ours <= 1.35 * lower_bound(GRID, starts)  # 1.09x, 1.16x, 1.17x, 1.32x measured
+    assert ours <= 1.35 * lower_bound(GRID, starts)  # 1.09x, 1.15x, 1.15x, 1.27x measured
     turns = {d: round(tour_turns(t, starts[d], CELL_M), 1) for d, t in tours.items()}
     print(f"{drones} drones: ours {ours:.1f} m, BFS {bfs:.1f} m, turns {turns}")
 
 
 def test_far_apart_starts_each_take_the_cells_near_them() -> None:
-    """Drones at three corners of the 30 m x 30 m area: 114.7 m measured, 1.17x the bound."""
+    """Drones at three corners of the 30 m x 30 m area: 114.7 m measured, 1.15x the bound."""
     starts = {"sw": (1.0, 1.0), "se": (29.0, 1.0), "ne": (29.0, 29.0)}
     tours = balanced_tours(GRID, starts, CELL_M)
     assert_partition(tours, GRID)
@@ -218,3 +218,41 @@ def test_one_stretch_s_cost_is_that_entry_of_all_of_them(seed: int) -> None:
     every = order.stretch_costs(start, i, tc)
     assert [order.stretch_cost(start, i, j, tc) for j in range(i, len(order.centres))] == list(
         every)  # the same floats, bit for bit
+
+
+def best_makespan(cells, starts, cell_m=CELL_M) -> float:
+    """The least makespan over every split of ``cells`` among ``starts`` and every order of
+    each share (brute force: a handful of cells)."""
+    from itertools import permutations, product
+    drones, cells = list(starts), sorted(cells)
+    best = np.inf
+    for owners in product(range(len(drones)), repeat=len(cells)):
+        worst = 0.0
+        for k, d in enumerate(drones):
+            share = [c for c, o in zip(cells, owners) if o == k]
+            worst = max(worst, min(tour_cost(list(p), starts[d], cell_m)
+                                   for p in permutations(share)) if share else 0.0)
+            if worst >= best:
+                break
+        best = min(best, worst)
+    return float(best)
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 2**32 - 1))
+def test_no_split_beats_the_lower_bound(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    cells = {tuple(int(v) for v in c) for c in rng.integers(0, 12, (int(rng.integers(1, 6)), 2))}
+    starts = {f"d{k}": tuple(rng.uniform(-3, 20, 2)) for k in range(int(rng.integers(1, 3)))}
+    assert lower_bound(cells, starts) <= best_makespan(cells, starts) + 1e-9
+
+
+def test_the_bound_counts_the_transit_to_far_cells() -> None:
+    """Two drones at the corner, one cell near it and three in a row about 30 m away: someone
+    flies out to the farthest (36.5 m), and that is the best split's makespan too, while the
+    mean of the tours says only 19 m."""
+    starts = clustered(2)
+    cells = {(0, 0), (10, 0), (11, 0), (12, 0)}
+    farthest = np.hypot(12.5 * CELL_M - CORNER[0], 0.5 * CELL_M - CORNER[1])
+    assert lower_bound(cells, starts) == pytest.approx(farthest)
+    assert best_makespan(cells, starts) == pytest.approx(farthest)
