@@ -253,6 +253,14 @@ class MissionConfig:
                 f"coverage.altitude_m: at {c.altitude_m} m the detector sees {footprint:.2f} m "
                 f"around the drone, less than half a {c.cell_m} m cell's diagonal; fly higher, "
                 "widen sensors.detector_half_angle_deg or make coverage.cell_m smaller")
+        top = self.altitude(len(self.all_drone_ids) - 1)
+        if top >= self.forest.tree_height_m:
+            raise ConfigError(
+                f"coverage.altitude_step_m: the highest of the {len(self.all_drone_ids)} drones "
+                f"would fly at {top:g} m, not below the {self.forest.tree_height_m:g} m trunks "
+                "(forest.tree_height_m): its horizontal lidar would see no trunk and clear them "
+                "from the shared map; make the steps or coverage.altitude_m smaller, fly fewer "
+                "drones or raise forest.tree_height_m")
 
     def altitude(self, index: int) -> float:
         """Flight altitude [m] of drone ``index`` (0-based, in ``all_drone_ids`` order): unique

@@ -114,3 +114,14 @@ def test_a_broken_file_is_a_config_error_naming_it(tmp_path: Path) -> None:
     path = tmp_path / "mission.json"
     path.write_text("[1, 2]")
     assert refusal(path) == f"{path}: not a table of fields"
+
+
+def test_no_drone_flies_at_or_above_the_trunks() -> None:
+    """A horizontal lidar above the trunks sees none, and its misses would clear them from the
+    shared map (the first twenty-scout flight hit trees that way)."""
+    assert load_config(None, {"drones": 9}).altitude(9) == 7.5  # 9 scouts and r1: below 8 m
+    message = refusal(None, {"drones": 10})
+    assert message.startswith("coverage.altitude_step_m: the highest of the 11 drones would fly "
+                              "at 8 m, not below the 8 m trunks (forest.tree_height_m)")
+    assert load_config(None, {"drones": 10, "forest.tree_height_m": 8.5}).drones == 10
+    assert load_config(None, {"drones": 10, "coverage.altitude_step_m": 0.45}).drones == 10
