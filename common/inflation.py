@@ -24,9 +24,9 @@ FULL_SHARE = 0.05  # more of the map's cells changed than this: rebuild it all
 
 
 def _clusters(changed: np.ndarray, reach: int) -> list[tuple[slice, slice]]:
-    """Boxes (rows, columns) covering the True cells of ``changed``: one per group of
-    ``TILE`` x ``TILE`` tiles holding one, tiles less than ``2 * reach`` cells apart grouped
-    (their boxes grown by ``reach`` would overlap)."""
+    """Boxes (rows, columns) covering the True cells of ``changed``, as tight as they go: one
+    per group of ``TILE`` x ``TILE`` tiles holding one, tiles less than ``2 * reach`` cells
+    apart grouped (their boxes grown by ``reach`` would overlap)."""
     ny, nx = changed.shape
     rows, cols = -(-ny // TILE), -(-nx // TILE)
     padded = np.zeros((rows * TILE, cols * TILE), bool)
@@ -36,9 +36,14 @@ def _clusters(changed: np.ndarray, reach: int) -> list[tuple[slice, slice]]:
     near = binary_dilation(tiles, np.ones((2 * gap + 1, 2 * gap + 1), bool)) if gap else tiles
     labels, _ = label(near, structure=np.ones((3, 3), bool))
     labels[~tiles] = 0
-    return [(slice(r.start * TILE, min(r.stop * TILE, ny)),
-             slice(c.start * TILE, min(c.stop * TILE, nx)))
-            for r, c in (box for box in find_objects(labels) if box is not None)]
+    boxes = []
+    for r, c in (box for box in find_objects(labels) if box is not None):
+        r0, c0 = r.start * TILE, c.start * TILE
+        part = changed[r0:min(r.stop * TILE, ny), c0:min(c.stop * TILE, nx)]
+        used_rows, used_cols = np.flatnonzero(part.any(axis=1)), np.flatnonzero(part.any(axis=0))
+        boxes.append((slice(r0 + used_rows[0], r0 + used_rows[-1] + 1),
+                      slice(c0 + used_cols[0], c0 + used_cols[-1] + 1)))
+    return boxes
 
 
 def _grown(box: tuple[slice, slice], grow: int, shape: tuple[int, ...]) -> tuple[slice, slice]:
