@@ -153,6 +153,14 @@ class SensorConfig:
     detector_noise_m: float = _num(0.05, 0.0, 5.0)  # standard deviation per axis
     detector_hz: float = _num(5.0, 0.1, 48.0)
 
+    def footprint_m(self, altitude: float) -> float:
+        """Radius [m] of the ground the person detector sees from ``altitude`` [m]: inside its
+        cone and its range (0 from the ground or from the range's height up)."""
+        if altitude <= 0 or altitude >= self.detector_range_m:
+            return 0.0
+        return min(altitude * math.tan(math.radians(self.detector_half_angle_deg)),
+                   math.sqrt(self.detector_range_m ** 2 - altitude ** 2))
+
 
 @dataclass(frozen=True)
 class MapConfig:
@@ -246,13 +254,18 @@ class MissionConfig:
     def __post_init__(self) -> None:
         if not valid_name(self.name):
             raise ConfigError(f"name: {self.name!r} must be 1-64 letters, digits, '_' or '-'")
-        c, half = self.coverage, math.radians(self.sensors.detector_half_angle_deg)
-        footprint = min(c.altitude_m * math.tan(half), self.sensors.detector_range_m)
-        if footprint < c.cell_m / math.sqrt(2):
-            raise ConfigError(
-                f"coverage.altitude_m: at {c.altitude_m} m the detector sees {footprint:.2f} m "
-                f"around the drone, less than half a {c.cell_m} m cell's diagonal; fly higher, "
-                "widen sensors.detector_half_angle_deg or make coverage.cell_m smaller")
+        c = self.coverage
+        # the footprint grows with the altitude up to the range, then shrinks: the scouts'
+        # least is the lowest's or the highest's
+        for field_name, altitude in (("coverage.altitude_m", self.altitude(0)),
+                                     ("coverage.altitude_step_m", self.altitude(self.drones - 1))):
+            footprint = self.sensors.footprint_m(altitude)
+            if footprint < c.cell_m / math.sqrt(2):
+                raise ConfigError(
+                    f"{field_name}: at {altitude} m the detector sees {footprint:.2f} m "
+                    f"around the scout, less than half a {c.cell_m} m cell's diagonal; change "
+                    "the scouts' altitudes, widen sensors.detector_half_angle_deg, lengthen "
+                    "sensors.detector_range_m or make coverage.cell_m smaller")
         top = self.altitude(len(self.all_drone_ids) - 1)
         if top >= self.forest.tree_height_m:
             raise ConfigError(
@@ -270,8 +283,7 @@ class MissionConfig:
     def pass_radius(self, altitude: float) -> float:
         """How near [m] a scout at ``altitude`` must pass a cell's centre for its detector to
         see the whole cell: footprint radius minus half the cell's diagonal, at most 1 m."""
-        half = math.radians(self.sensors.detector_half_angle_deg)
-        footprint = min(altitude * math.tan(half), self.sensors.detector_range_m)
+        footprint = self.sensors.footprint_m(altitude)
         return max(0.0, min(1.0, footprint - self.coverage.cell_m / math.sqrt(2)))
 
     @property

@@ -69,7 +69,6 @@ class GroundCoverage:
         self.seen_by = np.zeros((self.ny, self.nx), dtype=np.uint64)
         self.updates = 0
         self._history: list[tuple[float, float, list[float]]] = []  # (t, all, per drone) [s, m^2]
-        self._tan = math.tan(math.radians(sensors.detector_half_angle_deg))
 
     def _free_ground(self) -> np.ndarray:
         """Mask (ny, nx) of the raster points outside every trunk disc."""
@@ -93,10 +92,7 @@ class GroundCoverage:
 
     def footprint_radius(self, altitude: float) -> float:
         """Radius [m] of the detector's footprint on the ground from ``altitude`` [m]."""
-        if altitude <= 0 or altitude >= self.sensors.detector_range_m:
-            return 0.0
-        return min(altitude * self._tan,
-                   math.sqrt(self.sensors.detector_range_m ** 2 - altitude ** 2))
+        return self.sensors.footprint_m(altitude)
 
     def visible(self, position: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
         """Raster indices (iy, ix) of the free points seen from ``position`` [m; world]."""

@@ -125,3 +125,18 @@ def test_no_drone_flies_at_or_above_the_trunks() -> None:
                               "at 8 m, not below the 8 m trunks (forest.tree_height_m)")
     assert load_config(None, {"drones": 10, "forest.tree_height_m": 8.5}).drones == 10
     assert load_config(None, {"drones": 10, "coverage.altitude_step_m": 0.45}).drones == 10
+
+
+def test_every_scout_sees_a_whole_cell_around_it() -> None:
+    """The detector's footprint shrinks again above its range's reach: the highest scout of 20
+    at 12.5 m sees no ground with the default 8 m range (the first twenty-scout flight's top
+    ten scouts claimed cells they never saw)."""
+    cfg = load_config(None)
+    assert cfg.sensors.footprint_m(3.0) == pytest.approx(3.0)  # the 45-degree cone
+    assert cfg.sensors.footprint_m(7.5) == pytest.approx((8.0**2 - 7.5**2) ** 0.5)  # the range
+    assert cfg.sensors.footprint_m(8.0) == 0.0
+    assert cfg.pass_radius(7.5) == pytest.approx((8.0**2 - 7.5**2) ** 0.5 - 3.0 / 2**0.5)
+    message = refusal(None, {"drones": 20, "forest.tree_height_m": 15.0})
+    assert message.startswith("coverage.altitude_step_m: at 12.5 m the detector sees 0.00 m")
+    assert load_config(None, {"drones": 20, "forest.tree_height_m": 15.0,
+                              "sensors.detector_range_m": 16.0}).drones == 20
