@@ -141,7 +141,8 @@ def plot(results: list[dict], out: Path) -> list[Path]:
     ax.plot(ns, [r["lower_bound_s"] for r in results], "s--", label="lower bound")
     ax.plot(ns, [1.5 * r["lower_bound_s"] for r in results], ":", color="grey",
             label="1.5 x lower bound")
-    ax.set(xlabel="scouts N", ylabel="sim seconds", title="Coverage time against N", xticks=ns)
+    ax.set(xlabel="scouts N (1-5: the 30 m forest; 10: 60 m; 20: 100 m)", ylabel="sim seconds",
+           title="Coverage time against N", xticks=ns)
     ax.legend(loc="best")
     ax.grid(alpha=0.3)
     cov_png = out / "scale_coverage.png"
