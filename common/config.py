@@ -20,6 +20,7 @@ from common.checked import ConfigError as ConfigError  # re-exported: callers ta
 from common.checked import build as build
 from common.checked import number as number
 from common.keys import valid_name
+from common.separation import RADIUS_Z_M
 
 
 def _num(default: float, lo: float, hi: float) -> Any:
@@ -266,6 +267,11 @@ class MissionConfig:
                     f"around the scout, less than half a {c.cell_m} m cell's diagonal; change "
                     "the scouts' altitudes, widen sensors.detector_half_angle_deg, lengthen "
                     "sensors.detector_range_m or make coverage.cell_m smaller")
+        if len(self.all_drone_ids) > 1 and c.altitude_step_m <= RADIUS_Z_M:
+            raise ConfigError(
+                f"coverage.altitude_step_m: {c.altitude_step_m} m between the drones' altitudes "
+                f"is not more than the {RADIUS_Z_M} m they keep clear of each other vertically: "
+                "cruising drones keep apart by their altitudes (agents/airspace.py)")
         top = self.altitude(len(self.all_drone_ids) - 1)
         if top >= self.forest.tree_height_m:
             raise ConfigError(

@@ -140,3 +140,13 @@ def test_every_scout_sees_a_whole_cell_around_it() -> None:
     assert message.startswith("coverage.altitude_step_m: at 12.5 m the detector sees 0.00 m")
     assert load_config(None, {"drones": 20, "forest.tree_height_m": 15.0,
                               "sensors.detector_range_m": 16.0}).drones == 20
+
+
+def test_the_drones_altitudes_are_further_apart_than_they_keep_clear() -> None:
+    """Cruising drones keep apart by their altitudes alone (agents/airspace.py)."""
+    assert refusal(None, {"coverage.altitude_step_m": 0.4}).startswith(
+        "coverage.altitude_step_m: 0.4 m between the drones' altitudes is not more than the "
+        "0.4 m they keep clear of each other vertically")
+    assert load_config(None, {"coverage.altitude_step_m": 0.41}).coverage.altitude_step_m == 0.41
+    assert load_config(None, {"drones": 1, "rescuers": 0,
+                              "coverage.altitude_step_m": 0.1}).drones == 1
