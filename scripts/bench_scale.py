@@ -25,6 +25,7 @@ import tempfile
 import time
 from collections import Counter
 from pathlib import Path
+from typing import Any
 
 from mcap.reader import make_reader
 
@@ -131,11 +132,7 @@ def plot(results: list[dict], out: Path) -> list[Path]:
     ax.plot(ns, [r["cpu_ms_per_frame"] / r["drones"] for r in results], "k.--", label="all")
     ax.set(xlabel="scouts N", ylabel="CPU ms per drone per control frame",
            title="CPU per drone-frame by process kind", xticks=ns)
-    ax.legend(loc="best")
-    ax.grid(alpha=0.3)
-    cpu_png = out / "scale_cpu.png"
-    fig.savefig(cpu_png, dpi=120, bbox_inches="tight")
-    plt.close(fig)
+    cpu_png = _save(fig, ax, out / "scale_cpu.png")
     fig, ax = plt.subplots(figsize=(6, 4))
     ax.plot(ns, [r["coverage_time_s"] for r in results], "o-", label="coverage time")
     ax.plot(ns, [r["lower_bound_s"] for r in results], "s--", label="lower bound")
@@ -143,12 +140,18 @@ def plot(results: list[dict], out: Path) -> list[Path]:
             label="1.5 x lower bound")
     ax.set(xlabel="scouts N (1-5: the 30 m forest; 10: 60 m; 20: 100 m)", ylabel="sim seconds",
            title="Coverage time against N", xticks=ns)
+    return [cpu_png, _save(fig, ax, out / "scale_coverage.png")]
+
+
+def _save(fig: Any, ax: Any, path: Path) -> Path:
+    """Legend and grid on ``ax``; ``fig`` written to ``path`` and closed."""
+    import matplotlib.pyplot as plt
+
     ax.legend(loc="best")
     ax.grid(alpha=0.3)
-    cov_png = out / "scale_coverage.png"
-    fig.savefig(cov_png, dpi=120, bbox_inches="tight")
+    fig.savefig(path, dpi=120, bbox_inches="tight")
     plt.close(fig)
-    return [cpu_png, cov_png]
+    return path
 
 
 def row(r: dict) -> str:

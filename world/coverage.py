@@ -90,15 +90,11 @@ class GroundCoverage:
         hi = math.floor((centre + radius) / self.resolution - 0.5) + 1
         return max(lo, 0), min(hi, n)
 
-    def footprint_radius(self, altitude: float) -> float:
-        """Radius [m] of the detector's footprint on the ground from ``altitude`` [m]."""
-        return self.sensors.footprint_m(altitude)
-
     def visible(self, position: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
         """Raster indices (iy, ix) of the free points seen from ``position`` [m; world]."""
         pos = np.asarray(position, float)
         x, y, z = float(pos[0]), float(pos[1]), float(pos[2])
-        r = self.footprint_radius(z)
+        r = self.sensors.footprint_m(z)
         empty = np.zeros(0, dtype=np.intp)
         if r <= 0:
             return empty, empty

@@ -66,15 +66,15 @@ def map_quality(geometry: GridGeometry, states: np.ndarray, trees: np.ndarray,
 
 
 def ground_coverage(run_dir: Path, cell_m: float, unreachable: list[tuple[int, int]],
-                    width: float, height: float) -> tuple[dict[str, float], np.ndarray]:
-    """``coverage_of`` what the world's detectors saw (its ``coverage.npz``), and the points
-    (k, 2) [m; world] of the ground there was to see."""
+                    width: float, height: float) -> tuple[dict[str, float], np.ndarray, float]:
+    """``coverage_of`` what the world's detectors saw (its ``coverage.npz``), the points
+    (k, 2) [m; world] of the ground there was to see, and the area [m²] each stands for."""
     saved = np.load(run_dir / "coverage.npz")
     free, res = saved["free"].astype(bool), float(saved["resolution"])
     wanted = wanted_ground(free, res, cell_m, unreachable, width, height)
     rows, cols = np.nonzero(wanted)
     points = np.column_stack([(cols + 0.5) * res, (rows + 0.5) * res])
-    return coverage_of(saved["seen_by"], wanted, res), points
+    return coverage_of(saved["seen_by"], wanted, res), points, res * res
 
 
 def wanted_ground(free: np.ndarray, res: float, cell_m: float,
@@ -244,12 +244,11 @@ def evaluate_run(run_dir: Path, wall_s: float | None = None) -> dict:
                      "collisions": len(v["collisions"]), "min_clearance_m": v["min_clearance_m"]}
     if mission:
         unreachable = [tuple(json.loads(k)) for k in mission["unreachable"]]
-        cover, ground = ground_coverage(run_dir, mission["cell_m"], unreachable,
-                                        geometry.width_m, geometry.height_m)
+        cover, ground, point_m2 = ground_coverage(run_dir, mission["cell_m"], unreachable,
+                                                  geometry.width_m, geometry.height_m)
         tracks = np.load(run_dir / "trajectories.npz")
         launches = np.array([tracks[d][0, 1:3] for d in mission["drones"] if d in tracks.files])
-        res = float(np.load(run_dir / "coverage.npz")["resolution"])
-        lower = coverage_lower_bound(ground, res * res, launches, mission["cell_m"],
+        lower = coverage_lower_bound(ground, point_m2, launches, mission["cell_m"],
                                      mission["speed_mps"])
         report.update(
             allocator=mission["allocator"],
