@@ -74,12 +74,12 @@ def makespan(tours: Mapping[str, Sequence[Cell]], starts: Mapping[str, Point], c
 
 def makespan_lower_bound(cells: Collection[Cell], starts: Mapping[str, Point],
                          cell_m: float) -> float:
-    """A makespan [m] no allocation in which every drone flies can beat; the larger of two
+    """A makespan [m] no allocation can beat, drones left idle or not; the larger of two
     bounds, turns left out of both:
 
-    - the mean: the N tours fly at least n - N cell-to-cell legs of ``cell_m`` each plus N
-      transits to N distinct first cells (the cheapest such choice), so the costliest flies at
-      least their mean;
+    - the mean: if k drones fly, their tours fly at least n - k cell-to-cell legs of ``cell_m``
+      each plus k transits from k distinct starts to k distinct first cells (the cheapest such
+      choice), so the costliest flies at least their mean; the least of that over k = 1..N;
     - the far cells (transit counted): take the m cells at least r from every start. A drone
       that scans k of them flies r to the first and ``cell_m`` at least from each to the next
       (centres are that far apart), so r + (k - 1) ``cell_m``; some drone scans ceil(m / N)
@@ -89,12 +89,21 @@ def makespan_lower_bound(cells: Collection[Cell], starts: Mapping[str, Point],
     if not len(centres):
         return 0.0
     transit = np.hypot(*(centres[None] - at[:, None]).transpose(2, 0, 1))
-    rows, cols = linear_sum_assignment(transit)
-    mean = ((len(centres) - len(at)) * cell_m + transit[rows, cols].sum()) / len(at)
+    mean = min(((len(centres) - k) * cell_m + _cheapest_transits(transit, k)) / k
+               for k in range(1, min(len(at), len(centres)) + 1))
     far = np.sort(transit.min(axis=0))[::-1]  # r of each cell, farthest first
     beyond = np.arange(1, len(far) + 1)  # cells at least that far
     ring = far + (np.ceil(beyond / len(at)) - 1) * cell_m
     return float(max(mean, ring.max()))
+
+
+def _cheapest_transits(transit: np.ndarray, k: int) -> float:
+    """The least sum [m] of ``k`` entries of ``transit`` (starts x cells) in distinct rows and
+    columns: the other starts take free stand-in cells."""
+    idle = np.zeros((len(transit), len(transit) - k))
+    cost = np.hstack([transit, idle])
+    rows, cols = linear_sum_assignment(cost)
+    return float(cost[rows, cols].sum())
 
 
 def _sweep(cells: Collection[Cell], axis: int, descending: bool, forward: bool) -> list[Cell]:

@@ -6,7 +6,7 @@ from __future__ import annotations
 import networkx as nx
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from coordinator.balanced import (
@@ -240,11 +240,22 @@ def best_makespan(cells, starts, cell_m=CELL_M) -> float:
 
 @settings(max_examples=25, deadline=None)
 @given(st.integers(0, 2**32 - 1))
+@example(767)  # the best split leaves a drone idle (CI found it)
 def test_no_split_beats_the_lower_bound(seed: int) -> None:
     rng = np.random.default_rng(seed)
     cells = {tuple(int(v) for v in c) for c in rng.integers(0, 12, (int(rng.integers(1, 6)), 2))}
-    starts = {f"d{k}": tuple(rng.uniform(-3, 20, 2)) for k in range(int(rng.integers(1, 3)))}
+    starts = {f"d{k}": tuple(rng.uniform(-3, 20, 2)) for k in range(int(rng.integers(1, 4)))}
     assert lower_bound(cells, starts) <= best_makespan(cells, starts) + 1e-9
+
+
+def test_the_bound_holds_when_the_best_split_leaves_a_drone_idle() -> None:
+    """Two cells beside one drone and a second drone far away: the near drone scanning both
+    beats any split that makes the far one fly, so the mean of two tours is no bound."""
+    cells = {(6, 7), (8, 9)}
+    starts = {"near": (17.7, 15.4), "far": (0.4, 16.5)}
+    best = best_makespan(cells, starts)
+    assert lower_bound(cells, starts) <= best
+    assert best == pytest.approx(makespan({"near": [(6, 7), (8, 9)], "far": []}, starts, CELL_M))
 
 
 def test_the_bound_counts_the_transit_to_far_cells() -> None:
