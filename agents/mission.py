@@ -371,7 +371,11 @@ class TaskFlight:
                 self._hover_at(sp.position)
             elif self.task.kind == TaskKind.RETURN:
                 self._go_on(nav)
-                self._land(t, _vec3(position))
+                here = _vec3(position)
+                if nav.state is NavState.ARRIVED:  # down the home pad's own column, not
+                    home = self.task.waypoint_array[-1]  # where arrival was declared
+                    here = (float(home[0]), float(home[1]), here[2])
+                self._land(t, here)
             else:
                 self._hover_at(sp.position)
         return sp

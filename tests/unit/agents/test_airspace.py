@@ -206,3 +206,21 @@ def test_two_landings_on_one_spot_and_a_cruise_across_them_keep_apart() -> None:
     assert any("asked first" in m or "flies a column" in m
                for m in sky.modes["d1"] | sky.modes["d2"])
     assert sky.least >= 1.0
+
+
+def test_drones_coming_home_across_each_others_pads_land_on_their_own_pads() -> None:
+    """d1 comes home to (1, 1) from the east over d2's pad, d2 to (1.6, 1) from the west over
+    d1's: each declares arrival up to ``arrive_radius_m`` short of its pad, on the other's side
+    (0.4 m from the other's axis where it waits). Each lands down its own pad's column, 0.6 m
+    from the other's, and they stay clear."""
+    sky = Sky({"d1": (3.0, 1.0), "d2": (-0.4, 1.0)})
+    sky.flights["d1"].assign(task("d1", TaskKind.HOLD, 1, altitude=3.0))
+    sky.flights["d2"].assign(task("d2", TaskKind.HOLD, 1, altitude=3.5))
+    sky.fly(48 * 4)
+    sky.flights["d1"].assign(task("d1", TaskKind.RETURN, 2, ((1.0, 1.0),), altitude=3.0))
+    sky.flights["d2"].assign(task("d2", TaskKind.RETURN, 2, ((1.6, 1.0),), altitude=3.5))
+    sky.fly(48 * 20)
+    for d, pad in (("d1", (1.0, 1.0)), ("d2", (1.6, 1.0))):
+        assert sky.flights[d].mode is AgentMode.LANDED
+        assert sky.position[d][:2] == pytest.approx(pad, abs=0.01)
+    assert sky.least >= 1.0
