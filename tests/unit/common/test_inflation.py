@@ -26,8 +26,14 @@ def _apply(states: np.ndarray, change: list) -> None:
         states.reshape(GEOMETRY.shape)[np.hypot(rows - r, cols - c) <= radius] = state
 
 
+# mostly trunks found: updates where the map only grew, with a cell freed now and then
+growth = st.lists(st.tuples(st.integers(0, 69), st.integers(0, 89), st.integers(0, 4),
+                            st.sampled_from([Cell.OCCUPIED] * 5 + [Cell.FREE])),
+                  min_size=1, max_size=8)
+
+
 @settings(max_examples=40, deadline=None)
-@given(st.lists(changes, min_size=1, max_size=5))
+@given(st.lists(changes, min_size=1, max_size=5) | st.lists(growth, min_size=1, max_size=8))
 def test_every_update_gives_the_whole_map_s_grids(steps: list) -> None:
     inflation = Inflation(GEOMETRY, INFLATIONS)
     states = np.full(GEOMETRY.size, Cell.UNKNOWN, np.uint8)
