@@ -4,7 +4,8 @@ turns statuses, person reports and the sim time into the tasks and events to sen
 the mission's phase.
 
 Every drone gets its whole tour ahead of time (so it flies through its cells without stopping),
-at an altitude of its own (``MissionConfig.altitude``). A task's ``assignment`` number grows
+at an altitude of its own (``MissionConfig.altitude``). A scout done before the others takes
+over part of the longest tour left, when sharing it saves flight (``Dispatcher._help``). A task's ``assignment`` number grows
 with every new task of a drone; a status about an older assignment moves nothing.
 
 A drone counted lost leaves its cells to the other scouts (a rescue drone its person to the
@@ -38,7 +39,7 @@ from common.messages import (
 )
 from coordinator import losses
 from coordinator.allocation import allocate
-from coordinator.balanced import balanced_tours
+from coordinator.balanced import balanced_tours, makespan, tour_cost
 from coordinator.coverage import Coverage
 from coordinator.degradation import (
     TOKEN_WITHDRAWN,
@@ -49,6 +50,7 @@ from coordinator.tracks import Track
 
 log = logging.getLogger(__name__)
 RESEND_S = 1.0  # sim s without an acknowledging status before a task is sent again
+HELP_GAIN_CELLS = 2.0  # a scout done early helps when that saves this many cells' flight
 
 
 class Dispatcher:
@@ -351,7 +353,7 @@ class Dispatcher:
             unowned = [] if self.coverage.done else self._unowned()
             if unowned:
                 self._send(track, TaskKind.SCAN, t, unowned)
-            else:
+            elif self.coverage.done or not self._help(track, t):
                 self._send(track, TaskKind.RETURN, t, waypoints=np.array([track.home]))
         home = all(tr.kind is TaskKind.RETURN and tr.finished
                    for tr in [*self.tracks.values(), *self.rescuers.values()]
@@ -362,6 +364,35 @@ class Dispatcher:
             delivered = sum(p.status is PersonStatus.DELIVERED for p in self.persons)
             self._finish(MissionPhase.COMPLETE, "every reachable cell scanned, "
                          f"{delivered} of {found} persons found served, drones home")
+
+    def _help(self, idle: Track, t: float) -> bool:
+        """A scout done with its tour takes over part of the tour of the scout with the most
+        flight left (counted from the cells they last passed), when splitting that tour
+        between the two shortens it by ``HELP_GAIN_CELLS`` cells at least; True when it did."""
+        cell_m = self.cfg.coverage.cell_m
+        busy = [tr for tr in self.tracks.values() if tr is not idle and not tr.lost
+                and tr.kind is TaskKind.SCAN and not tr.finished and tr.remaining]
+        if not busy:
+            return False
+        left = {tr.drone_id: tour_cost([self.coverage.cell_id(c) for c in tr.remaining],
+                                       self._position(tr), cell_m) for tr in busy}
+        top = max(busy, key=lambda tr: (left[tr.drone_id], tr.drone_id))
+        starts = {top.drone_id: self._position(top), idle.drone_id: self._position(idle)}
+        tours = balanced_tours([self.coverage.cell_id(c) for c in top.remaining], starts, cell_m)
+        shared = makespan(tours, starts, cell_m)
+        if not tours[idle.drone_id] or shared > left[top.drone_id] - HELP_GAIN_CELLS * cell_m:
+            return False
+        log.info("%s helps %s: takes %d of its %d cells left (%.0f m of flight left, %.0f m "
+                 "shared)", idle.drone_id, top.drone_id, len(tours[idle.drone_id]),
+                 len(top.remaining), left[top.drone_id], shared)
+        for tr in (top, idle):
+            tr.at = starts[tr.drone_id]
+            tour = [self.coverage.flat(c) for c in tours[tr.drone_id]]
+            if tour:
+                self._send(tr, TaskKind.SCAN, t, tour)
+            else:
+                tr.progress, tr.finished = len(tr.tour), True
+        return True
 
     def _unowned(self) -> list[int]:
         """Pending cells on no drone's remaining tour."""

@@ -11,6 +11,7 @@ import pytest
 from common.config import load_config
 from common.grid import CellStatus, GridGeometry
 from common.messages import AgentMode, AgentStatus, MissionPhase, PersonReport, Task, TaskKind
+from coordinator.balanced import makespan, tour_cost
 from coordinator.coverage import Coverage
 from coordinator.dispatch import RESEND_S, Dispatcher
 
@@ -78,6 +79,7 @@ def test_a_status_about_an_older_task_moves_nothing() -> None:
 def test_a_scout_done_with_its_tour_is_sent_home_and_the_mission_completes_when_all_land(
         ) -> None:
     d, tasks = started()
+    report_nearly_done(d, tasks, 9.0)
     for i, (drone, t) in enumerate(tasks.items()):
         d.on_status(status(t, len(t.cell_array), arrived=True, t=10.0 + i), 10.0 + i)
         home = d.take_outbox()
@@ -92,6 +94,36 @@ def test_a_scout_done_with_its_tour_is_sent_home_and_the_mission_completes_when_
         assert d.phase is not MissionPhase.COMPLETE
         d.on_status(status(task, 1, arrived=True, mode=AgentMode.LANDED.value, t=30.0), 30.0)
     assert d.phase is MissionPhase.COMPLETE
+
+
+def test_a_scout_done_early_takes_over_part_of_the_longest_tour_left() -> None:
+    """d1 is done while d2 has passed one of its cells and d3 none: d1 takes over part of the
+    longest flight left (counted from the cells last passed), d3's, and the two parts hold
+    exactly what d3 had left; d2 is left alone."""
+    d, tasks = started()
+    d.on_status(status(tasks["d2"], 1, t=4.0), 4.0)
+    left = list(d.tracks["d3"].remaining)
+    d.on_status(status(tasks["d1"], len(tasks["d1"].cell_array), arrived=True, t=5.0), 5.0)
+    new = {t.drone_id: t for t in d.take_outbox()}
+    assert set(new) == {"d1", "d3"} and all(t.kind == TaskKind.SCAN for t in new.values())
+    assert new["d1"].assignment == 2 and new["d3"].assignment == 2
+    parts = [new[x].cell_array.tolist() for x in ("d1", "d3")]
+    assert all(parts) and sorted(parts[0] + parts[1]) == sorted(left)
+    assert d.tracks["d2"].assignment == 1
+    starts = {"d1": d._position(d.tracks["d1"]), "d3": HOMES["d3"]}
+    cell = d.coverage.cell_id
+    shared = makespan({x: [cell(c) for c in new[x].cell_array.tolist()] for x in starts},
+                      starts, 3.0)
+    assert shared <= tour_cost([cell(c) for c in left], HOMES["d3"], 3.0) - 2 * 3.0
+
+
+def test_a_scout_done_when_the_others_have_little_left_goes_home() -> None:
+    d, tasks = started()
+    for drone in ("d2", "d3"):  # two cells left each: sharing them saves under 2 cells
+        d.on_status(status(tasks[drone], len(tasks[drone].cell_array) - 2, t=4.0), 4.0)
+    d.on_status(status(tasks["d1"], len(tasks["d1"].cell_array), arrived=True, t=5.0), 5.0)
+    (home,) = d.take_outbox()
+    assert home.drone_id == "d1" and home.kind == TaskKind.RETURN
 
 
 def test_cells_found_unreachable_are_dropped_from_the_tours() -> None:
@@ -114,7 +146,15 @@ def report(drone: str, x: float, y: float, t: float) -> PersonReport:
     return PersonReport(drone, int(48 * t), t, (x, y, 0.1))
 
 
+def report_nearly_done(d: Dispatcher, tasks: dict[str, Task] | list[Task], t: float) -> None:
+    """Every scout's status as agents send it each tick: all its cells but the last passed
+    (so that, when the first is done, none is seen with a tour left worth taking over)."""
+    for task in (tasks.values() if isinstance(tasks, dict) else tasks):
+        d.on_status(status(task, len(task.cell_array) - 1, t=t), t)
+
+
 def finish_scan(d: Dispatcher, tasks: dict[str, Task], t: float) -> None:
+    report_nearly_done(d, tasks, t)
     for task in tasks.values():
         d.on_status(status(task, len(task.cell_array), arrived=True, t=t), t)
     for tr in d.tracks.values():
@@ -160,6 +200,8 @@ def test_persons_are_served_nearest_first_and_an_unreachable_one_is_reported() -
 
 def test_a_scout_whose_remaining_cells_all_turn_out_unreachable_goes_home() -> None:
     d, tasks = started()
+    for drone in ("d1", "d2"):  # one cell left each: nothing worth taking over
+        d.on_status(status(tasks[drone], len(tasks[drone].cell_array) - 1, t=1.5), 1.5)
     for cell in tasks["d3"].cell_array.tolist():
         d.coverage.mark_unreachable(cell, "enclosed by obstacles")
     d.drop_unreachable(2.0)
@@ -178,6 +220,7 @@ def test_a_lost_scouts_cells_are_split_among_the_others_exactly() -> None:
     cells = [c for t in new.values() for c in t.cell_array.tolist()]
     assert sorted(cells) == sorted(left)  # what was left, each cell once
     assert [e.kind for e in d.take_events()] == ["drone_lost"]
+    report_nearly_done(d, list(new.values()), 49.0)
     for t in new.values():  # the survivors finish and go home: the mission completes
         d.on_status(status(t, len(t.cell_array), arrived=True, t=50.0), 50.0)
     for tr in d.tracks.values():
