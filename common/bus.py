@@ -10,6 +10,7 @@ prefix is logged, counted in ``Bus.dropped`` (``Bus.invalid_presence`` sums them
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import logging
 import threading
@@ -221,8 +222,10 @@ class Bus:
     def watch_presence(self, role: str, ids: Collection[str],
                        sink: Callable[[str, bool], None]) -> None:
         """Call ``sink(node_id, present)`` as the liveliness token of each identity of ``role``
-        in ``ids`` (exactly ``alive/<role>/<id>``) comes and goes, starting with those present.
-        Any other token under ``alive/<role>/`` (an id not in ``ids``, a wildcard) is ignored:
+        in ``ids`` (exactly ``alive/<role>/<id>``) comes and goes, starting with those present:
+        on changes only, and after a withdrawal the token is looked for again (``RECHECK_S``),
+        so that a withdrawal heard late does not hide a token declared anew. Any other token
+        under ``alive/<role>/`` (an id not in ``ids``, a wildcard) is ignored:
         logged, counted once in ``dropped`` (under ``keys.all_alive(role)``) when it appears,
         and its withdrawal is ignored too (counted only if its appearance was not seen)."""
         counter = self.keys.all_alive(role)
@@ -230,12 +233,17 @@ class Bus:
         with self._lock:
             self._presence_counters.add(counter)
         put = zenoh.SampleKind.PUT
+        presence = Presence(sink)
 
         def on_sample(sample: zenoh.Sample) -> None:
             key, up = str(sample.key_expr), sample.kind == put
             node_id = exact.get(key)
             if node_id is not None:
-                sink(node_id, up)
+                heard = presence.heard(node_id, up)
+                for delay in () if up else RECHECK_S:
+                    timer = threading.Timer(delay, self.recheck, (presence, node_id, key, heard))
+                    timer.daemon = True
+                    timer.start()
                 return
             with self._lock:
                 seen = key in self._rogue_tokens
@@ -251,11 +259,60 @@ class Bus:
 
         self.session.liveliness().declare_subscriber(counter, on_sample, history=True)
 
+    def recheck(self, presence: Presence, node_id: str, key: str, heard: int) -> None:
+        """Look for the token ``key`` of ``node_id`` (withdrawn at sample ``heard``): found, it
+        is present again (``Presence.found``)."""
+        def on_reply(reply: zenoh.Reply) -> None:
+            if reply.ok is not None and presence.found(node_id, heard):
+                log.warning("%s: the liveliness token %s is there after its withdrawal was "
+                            "heard: present", self.name, key)
+
+        with contextlib.suppress(zenoh.ZError):  # the session is closed
+            self.session.liveliness().get(key, on_reply, timeout=RECHECK_TIMEOUT_S)
+
     @property
     def invalid_presence(self) -> int:
         """Liveliness tokens of no identity watched for, so far (``watch_presence``)."""
         with self._lock:
             return sum(self.dropped[c] for c in self._presence_counters)
+
+
+# wall s after a token's withdrawal was heard that it is looked for again: a link that drops
+# and comes back may deliver the old link's withdrawal after the token was declared anew
+# (seen across hosts: the coordinator heard three agents' tokens go and none come back)
+RECHECK_S = (0.5, 2.0, 5.0)
+RECHECK_TIMEOUT_S = 1.0
+
+
+class Presence:
+    """What ``watch_presence`` last handed on to ``sink`` per identity, so that it hands on
+    only changes; a recheck after a withdrawal counts only if nothing was heard since."""
+
+    def __init__(self, sink: Callable[[str, bool], None]) -> None:
+        self._sink = sink
+        self._lock = threading.Lock()
+        self._present: dict[str, bool] = {}
+        self._heard: Counter[str] = Counter()  # the subscriber's samples per identity
+
+    def heard(self, node_id: str, up: bool) -> int:
+        """The subscriber's sample (token declared or withdrawn); its number."""
+        with self._lock:
+            self._heard[node_id] += 1
+            self._hand_on(node_id, up)
+            return self._heard[node_id]
+
+    def found(self, node_id: str, heard: int) -> bool:
+        """A recheck found the token after sample ``heard``: present again, unless the
+        subscriber heard more since. True when that was news."""
+        with self._lock:
+            return self._heard[node_id] == heard and self._hand_on(node_id, True)
+
+    def _hand_on(self, node_id: str, up: bool) -> bool:
+        if self._present.get(node_id) is up:
+            return False
+        self._present[node_id] = up
+        self._sink(node_id, up)  # an enqueue: cheap under the lock, and in order
+        return True
 
 
 ACCESS_CONTROL_LOG = "zenoh::net::routing::interceptor::access_control"

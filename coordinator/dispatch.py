@@ -5,8 +5,9 @@ the mission's phase.
 
 Every drone gets its whole tour ahead of time (so it flies through its cells without stopping),
 at an altitude of its own (``MissionConfig.altitude``). A scout done before the others takes
-over part of the longest tour left, when sharing it saves flight (``Dispatcher._help``). A task's ``assignment`` number grows
-with every new task of a drone; a status about an older assignment moves nothing.
+over part of the longest tour left, when sharing it saves flight (``Dispatcher._help``). A
+task's ``assignment`` number grows with every new task of a drone; a status about an older
+assignment moves nothing.
 
 A drone counted lost leaves its cells to the other scouts (a rescue drone its person to the
 next rescue drone, or, with none left, to the scout nearest the person, which stands in until

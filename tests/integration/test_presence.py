@@ -17,7 +17,7 @@ import pytest
 import zenoh
 
 from agents.node import AgentNode
-from common.bus import Bus
+from common.bus import Bus, Presence
 from common.clock import WORLD_GRACE_S
 from common.config import load_config
 from common.keys import AGENT_ROLE
@@ -174,3 +174,36 @@ def test_a_rogue_token_key_is_a_key_of_the_mission(keys, role, node) -> None:
     """The rogue keys above sit under the watched prefixes (else the tests prove nothing)."""
     expr = zenoh.KeyExpr(keys.all_alive(role))
     assert expr.includes(zenoh.KeyExpr(keys.alive(role, node)))
+
+
+def test_a_withdrawal_heard_while_the_token_is_there_is_undone_by_looking_again(make_bus) -> None:
+    """A link that drops and comes back may deliver the old link's withdrawal after the token
+    was declared anew (three hosts, the agents' cut off for 3 s: the coordinator heard their
+    tokens go and none come back). The watcher hands on the withdrawal, looks again, finds
+    the token and hands on its presence; a look asked before a later sample changes nothing,
+    nor does one that finds no token; samples that change nothing are not handed on."""
+    watcher, agent = make_bus("watcher"), make_bus("agent")
+    seen: queue.SimpleQueue[tuple[str, bool]] = queue.SimpleQueue()
+    presence = Presence(lambda node, up: seen.put((node, up)))
+    key = watcher.keys.alive(AGENT_ROLE, "d1")
+    token = agent.declare_token(AGENT_ROLE, "d1")
+    assert wait_until(lambda: bool(list(watcher.session.liveliness().get(key, timeout=1.0))))
+
+    def taken(n: int) -> list[tuple[str, bool]]:
+        return [seen.get(timeout=5.0) for _ in range(n)]
+
+    presence.heard("d1", True)
+    presence.heard("d1", True)  # no change: not handed on
+    late = presence.heard("d1", False)  # the old link's withdrawal, heard late
+    watcher.recheck(presence, "d1", key, late)
+    assert taken(3) == [("d1", True), ("d1", False), ("d1", True)]
+    stale = presence.heard("d1", False)
+    presence.heard("d1", True)  # heard after the look was asked for: the look is void
+    watcher.recheck(presence, "d1", key, stale)
+    assert taken(2) == [("d1", False), ("d1", True)]
+    token.undeclare()
+    gone = presence.heard("d1", False)
+    watcher.recheck(presence, "d1", key, gone)  # no token to find
+    assert taken(1) == [("d1", False)]
+    time.sleep(1.5)  # both looks have had their replies, or timed out
+    assert seen.empty()
