@@ -153,7 +153,7 @@ def write_report(run_dir: Path, wall_s: float | None, who: str = "launcher",
         c = report["coverage"]
         when = report.get("coverage_time_s")
         line += f", coverage {100 * c['area_fraction']:.1f} % of the reachable area " + (
-            f"in {when} s sim" if when is not None else
+            f"in {when:.2f} s sim" if when is not None else
             f"({c.get('cells_scanned')} of {c.get('cells_total')} cells scanned)")
         if "real_time_factor" in report["timing"]:
             line += f" ({report['timing']['real_time_factor']:.1f}x real time)"

@@ -213,7 +213,7 @@ def test_report_json_holds_every_number_worked_out_by_hand(tmp_path: Path,
     assert list(written) == list(EXPECTED)  # the README's order of the fields
     assert capsys.readouterr().out == (
         "launcher: map recall 0.500, precision 0.500, collisions 1, coverage 72.7 % of the "
-        f"reachable area in 5.5 s sim (2.5x real time); report in {tmp_path / 'report.json'}\n")
+        f"reachable area in 5.50 s sim (2.5x real time); report in {tmp_path / 'report.json'}\n")
 
 
 def test_a_goto_run_has_no_mission_fields(tmp_path: Path) -> None:
