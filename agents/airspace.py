@@ -8,7 +8,8 @@ commands; the world relays every claim in its ``Traffic``, every ``TICK_FRAMES``
 drone starts it only at a traffic frame that shows its own request, no conflicting column in
 use or asked for earlier (by request frame, then drone id), and no other airborne drone that
 could reach the column before stopping; cruising drones stop short of a column in use. All of it
-is decided on the world's traffic of a frame, so every agent decides the same in every run.
+is decided on the world's traffic of a frame, so every agent decides the same in every run. Of
+two conflicting requests, one whose column passes the other drone waits for the other.
 Positions [m] and velocities [m/s] are in the world frame.
 """
 
@@ -79,6 +80,7 @@ def hold_reason(drone_id: str, claim: Claim, traffic: Traffic,
     heard = traffic.claims[me] if me is not None else None
     if heard is None or not same_column(heard, claim):
         return NOT_HEARD
+    assert me is not None
     for j, other in enumerate(traffic.drone_ids):
         if j == me:
             continue
@@ -88,8 +90,10 @@ def hold_reason(drone_id: str, claim: Claim, traffic: Traffic,
             if theirs[6]:
                 what = "is lost: its column" if traffic.lost[j] else "flies a column"
                 return f"{other} {what} {gap:.2f} m away"
-            if (theirs[5], other) < (claim[5], drone_id):
-                return f"{other} asked first for a column {gap:.2f} m away"
+            first = _goes_first((theirs, traffic.positions[j][2], other),
+                                (claim, traffic.positions[me][2], drone_id))
+            if first:
+                return f"{other} {first} {gap:.2f} m away"
         if theirs is not None and theirs[6]:
             continue  # in a column of its own that leaves this one clear
         x, y, z = traffic.positions[j]
@@ -100,6 +104,24 @@ def hold_reason(drone_id: str, claim: Claim, traffic: Traffic,
         if gap < CLEAR_XY_M + claim[4] + rule.reach(math.hypot(vx, vy)):
             return f"{other} is {gap:.2f} m from the column at {z:.1f} m"
     return None
+
+
+def _crosses(claim: Claim, z: float) -> bool:
+    """A column that passes a drone hovering at altitude ``z`` [m] (not on the ground)."""
+    return z > AIRBORNE_M and spans_altitude(claim, z)
+
+
+def _goes_first(a: tuple[Claim, float, str], b: tuple[Claim, float, str]) -> str | None:
+    """Of two conflicting requests (claim, the drone's altitude [m], its id), why ``a``'s goes
+    first, or None when it does not: the one whose column passes the other drone waits for
+    the one whose column does not (else each would wait for the other: a drone at 3.0 m
+    asking to land beside one at 3.5 m that asked first); otherwise the earlier request, then
+    the lower id."""
+    (claim_a, z_a, id_a), (claim_b, z_b, id_b) = a, b
+    a_crosses, b_crosses = _crosses(claim_a, z_b), _crosses(claim_b, z_a)
+    if a_crosses != b_crosses:
+        return "goes first: this column would pass it," if b_crosses else None
+    return "asked first for a column" if (claim_a[5], id_a) < (claim_b[5], id_b) else None
 
 
 def brake_reason(drone_id: str, altitude: float, ahead: np.ndarray, traffic: Traffic,

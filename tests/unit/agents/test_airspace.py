@@ -224,3 +224,20 @@ def test_drones_coming_home_across_each_others_pads_land_on_their_own_pads() -> 
         assert sky.flights[d].mode is AgentMode.LANDED
         assert sky.position[d][:2] == pytest.approx(pad, abs=0.01)
     assert sky.least >= 1.0
+
+
+def test_of_two_requests_the_one_whose_column_passes_the_other_drone_waits() -> None:
+    """d2 at 3.5 m asks first to land 0.2 m from where d1, at 3.0 m, then asks to: d2's
+    column passes d1 and d1's does not pass d2, so d1 goes first (by the request order alone
+    each would wait for the other for ever), and d2 follows once d1 is down."""
+    sky = Sky({"d1": (2.0, 2.0), "d2": (2.0, 6.0)})
+    sky.flights["d1"].assign(task("d1", TaskKind.HOLD, 1, altitude=3.0))
+    sky.flights["d2"].assign(task("d2", TaskKind.HOLD, 1, altitude=3.5))
+    sky.fly(48 * 4)
+    sky.flights["d2"].assign(task("d2", TaskKind.RETURN, 2, ((4.2, 4.0),), altitude=3.5))
+    sky.fly(48)
+    sky.flights["d1"].assign(task("d1", TaskKind.RETURN, 2, ((4.0, 4.0),), altitude=3.0))
+    sky.fly(48 * 30)
+    assert all(f.mode is AgentMode.LANDED for f in sky.flights.values())
+    assert any("d1 goes first" in m for m in sky.modes["d2"])
+    assert sky.least >= 1.0
