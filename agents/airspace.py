@@ -101,6 +101,10 @@ def hold_reason(drone_id: str, claim: Claim, traffic: Traffic,
             continue
         vx, vy, _ = traffic.velocities[j]
         gap = axis_distance(claim, x, y)
+        if theirs is not None:  # waiting to move: it settles over its column's axis, and may
+            # swing as far past it as it is from it now (at rest at the turn of a swing)
+            gap = min(gap, axis_distance(claim, theirs[0], theirs[1])
+                      - math.hypot(x - theirs[0], y - theirs[1]))
         if gap < CLEAR_XY_M + claim[4] + rule.reach(math.hypot(vx, vy)):
             return f"{other} is {gap:.2f} m from the column at {z:.1f} m"
     return None

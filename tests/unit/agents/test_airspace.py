@@ -241,3 +241,17 @@ def test_of_two_requests_the_one_whose_column_passes_the_other_drone_waits() -> 
     assert all(f.mode is AgentMode.LANDED for f in sky.flights.values())
     assert any("d1 goes first" in m for m in sky.modes["d2"])
     assert sky.least >= 1.0
+
+
+def test_a_drone_settling_over_its_pad_counts_as_near_as_its_swing_may_bring_it() -> None:
+    """d1 waits to land on its pad (1, 1), at rest 0.1 m past it at the turn of a swing away
+    from d2's pad (1.6, 1): 0.7 m from d2's column, but it may swing back to 0.5 m. d2 holds
+    until d1 has settled over its pad, 0.6 m away."""
+    d1_pad = column(1.0, 1.0, REST, 3.0, since=4)
+    d2_pad = column(1.6, 1.0, REST, 3.5, since=0)
+    d2 = ("d2", (1.6, 1.0, 3.5), STILL, d2_pad)
+    swinging = traffic(("d1", (0.9, 1.0, 3.0), STILL, d1_pad), d2)
+    why = hold_reason("d2", d2_pad, swinging, RULE)
+    assert why is not None and "d1 is 0.50 m from the column at 3.0 m" in why
+    settled = traffic(("d1", (1.0, 1.0, 3.0), STILL, d1_pad), d2)
+    assert hold_reason("d2", d2_pad, settled, RULE) is None
