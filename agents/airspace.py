@@ -97,7 +97,7 @@ def hold_reason(drone_id: str, claim: Claim, traffic: Traffic,
         if theirs is not None and theirs[6]:
             continue  # in a column of its own that leaves this one clear
         x, y, z = traffic.positions[j]
-        if z <= AIRBORNE_M or not spans_altitude(claim, z):
+        if not _crosses(claim, z):
             continue
         vx, vy, _ = traffic.velocities[j]
         gap = axis_distance(claim, x, y)

@@ -41,7 +41,7 @@ from common.messages import (
 from coordinator import losses
 from coordinator.allocation import allocate
 from coordinator.balanced import balanced_tours, makespan, tour_cost
-from coordinator.coverage import Coverage
+from coordinator.coverage import CellId, Coverage
 from coordinator.degradation import (
     TOKEN_WITHDRAWN,
     Degradation,
@@ -285,13 +285,7 @@ class Dispatcher:
         tours = balanced_tours([self.coverage.cell_id(c) for c in pool], starts,
                                self.cfg.coverage.cell_m)
         for tr in active:
-            tour = [self.coverage.flat(c) for c in tours[tr.drone_id]]
-            if tour and tour != tr.remaining:
-                tr.at = starts[tr.drone_id]
-                self._send(tr, TaskKind.SCAN, t, tour)
-            elif not tour and tr.remaining:  # its cells went to others: done, home (later)
-                tr.progress, tr.finished = len(tr.tour), True
-                self._changes += 1
+            self._retour(tr, tours[tr.drone_id], starts[tr.drone_id], t)
         split = {d: len(v) for d, v in tours.items()}
         log.info("re-split %d cells: %s", len(pool), split)
         return split
@@ -387,13 +381,19 @@ class Dispatcher:
                  "shared)", idle.drone_id, top.drone_id, len(tours[idle.drone_id]),
                  len(top.remaining), left[top.drone_id], shared)
         for tr in (top, idle):
-            tr.at = starts[tr.drone_id]
-            tour = [self.coverage.flat(c) for c in tours[tr.drone_id]]
-            if tour:
-                self._send(tr, TaskKind.SCAN, t, tour)
-            else:
-                tr.progress, tr.finished = len(tr.tour), True
+            self._retour(tr, tours[tr.drone_id], starts[tr.drone_id], t)
         return True
+
+    def _retour(self, tr: Track, tour: list[CellId], at: tuple[float, float], t: float) -> None:
+        """Scout ``tr``'s share of a re-split, flown from ``at``: sent when it changed; none
+        ends its scan (its cells went to others: done, home later)."""
+        flats = [self.coverage.flat(c) for c in tour]
+        if flats and flats != tr.remaining:
+            tr.at = at
+            self._send(tr, TaskKind.SCAN, t, flats)
+        elif not flats and tr.remaining:
+            tr.progress, tr.finished = len(tr.tour), True
+            self._changes += 1
 
     def _unowned(self) -> list[int]:
         """Pending cells on no drone's remaining tour."""
