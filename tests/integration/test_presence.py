@@ -202,6 +202,7 @@ def test_a_withdrawal_heard_while_the_token_is_there_is_undone_by_looking_again(
     watcher.recheck(presence, "d1", key, stale)
     assert taken(2) == [("d1", False), ("d1", True)]
     token.undeclare()
+    assert wait_until(lambda: not list(watcher.session.liveliness().get(key, timeout=1.0)))
     gone = presence.heard("d1", False)
     watcher.recheck(presence, "d1", key, gone)  # no token to find
     assert taken(1) == [("d1", False)]
