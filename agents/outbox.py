@@ -88,10 +88,10 @@ class Outbox:
         return report
 
     def status_if_due(self, state: DroneState, flight: Flight) -> None:
-        """A status at ``state``'s frame when one is due (``agents.reports.status_due``) or the
-        frame closes a tick's window."""
+        """A status at ``state``'s frame when one is due (``agents.reports.status_due``) or a
+        tick's window closed since the last status (at this frame, or at frames skipped)."""
         if status_due(state.frame, status_key(flight), self._reported) or closes_window(
-                state.frame):
+                self._since, state.frame):
             self.status(state, flight)
 
     def status(self, state: DroneState, flight: Flight) -> None:

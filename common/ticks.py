@@ -33,9 +33,12 @@ def tick_of(frame: int) -> int | None:
     return (frame - LEAD_FRAMES) // TICK_FRAMES
 
 
-def closes_window(frame: int) -> bool:
-    """Whether ``frame`` is the last one a tick hears (its agents' statuses are due)."""
-    return (frame + 1) % TICK_FRAMES == 0
+def closes_window(first: int, last: int) -> bool:
+    """Whether a frame from ``first`` to ``last`` is the last one a tick hears (its agents'
+    statuses are due). An agent that catches up skips frames: its status at the frame it
+    answers closes the windows it skipped, else a tick would wait for it for ever, and it
+    for the tick."""
+    return (last + 1) // TICK_FRAMES > first // TICK_FRAMES
 
 
 def tick_fault(tick: Tick, frame: int) -> str | None:

@@ -14,6 +14,7 @@ from agents.node import AgentNode, Outcome, Presence
 from agents.validation import FRAME_SLACK
 from common.config import load_config
 from common.messages import COORDINATOR, WORLD, DroneState, Task
+from common.ticks import TICK_FRAMES, closes_window
 
 CFG = load_config()
 DT = CFG.sim.steps_per_frame / CFG.sim.physics_hz
@@ -100,3 +101,22 @@ def test_a_goto_flight_refuses_a_task_and_a_task_flight_takes_it(make_bus, targe
     assert node.bus.dropped["task"] == 2 * dropped
     node.step(state(0))
     assert node.flight.assignment == (0 if target else 1)
+
+
+def test_an_agent_catching_up_past_a_window_closes_it_with_its_status(make_bus) -> None:
+    """An agent back from a cut answers the newest state and skips the frames between: its
+    status at that frame closes the tick windows it skipped (three hosts, a 3 s cut: the
+    coordinator waited for the skipped window's status, the agents for its tick, for ever)."""
+    node = AgentNode(CFG, make_bus("agent-d1"), "d1", None, clock=Ticks())
+    for frame in range(TICK_FRAMES):
+        node.step(state(frame))
+    assert node.outbox.last_status is not None
+    assert node.outbox.last_status.frame == TICK_FRAMES - 1  # a window's last frame
+    node.step(state(TICK_FRAMES + 1))
+    assert node.outbox.last_status.frame == TICK_FRAMES - 1  # no window closed since
+    back = 5 * TICK_FRAMES + 2  # three windows skipped, none closing at this frame
+    node.step(state(back))
+    assert (node.outbox.last_status.since, node.outbox.last_status.frame) == (TICK_FRAMES,
+                                                                             back)
+    assert [closes_window(f, f) for f in range(2 * TICK_FRAMES)] == [
+        (f + 1) % TICK_FRAMES == 0 for f in range(2 * TICK_FRAMES)]
