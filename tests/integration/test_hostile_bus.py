@@ -282,10 +282,11 @@ class FakeWorld:
         self.loop = Loop(self._tick)
 
     def _tick(self) -> None:
-        self._pub.put(DroneState(WORLD, "d1", self.frame, self.frame * CTX.frame_dt,
-                                 (5.0, 5.0, 3.0), (0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0),
-                                 (0.0, 0.0, 0.0), False))
-        self.frame += 1
+        frame = self.frame
+        self.frame += 1  # first: ``frame`` is ahead of every state sent, as the world's is
+        self._pub.put(DroneState(WORLD, "d1", frame, frame * CTX.frame_dt, (5.0, 5.0, 3.0),
+                                 (0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0),
+                                 False))
         time.sleep(0.005)
 
 
