@@ -319,7 +319,7 @@ ACCESS_CONTROL_LOG = "zenoh::net::routing::interceptor::access_control"
 
 
 def log_refusals() -> None:
-    """Have Zenoh log (on standard error) each key and identity its access control decides on
+    """Have Zenoh log (on standard output) each key and identity its access control decides on
     first, refusals included ("... is unauthorized to Put (ingress) on KEY"), and its
     warnings; ``RUST_LOG`` overrides."""
     zenoh.init_log_from_env_or(f"warn,{ACCESS_CONTROL_LOG}=trace")

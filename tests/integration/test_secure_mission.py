@@ -62,6 +62,7 @@ def test_rogues_reach_nobody_and_the_secured_mission_completes(repo_root, tmp_pa
     refusals = (run_dir / "router.log").read_text()
     assert "invalid peer certificate: UnknownIssuer" in refusals  # another CA
     assert "invalid peer certificate: certificate expired" in refusals
+    assert " is authorized to " not in refusals  # the grants, Zenoh's flood at that level, left out
     for key_expr, _ in forgeries(keys):
         assert re.search(rf"CertCommonName\(d1\)\S* is unauthorized to Put \(ingress\) on "
                          rf"{re.escape(key_expr)}\b", refusals), key_expr
