@@ -391,8 +391,8 @@ class Dispatcher:
         if flats and flats != tr.remaining:
             tr.at = at
             self._send(tr, TaskKind.SCAN, t, flats)
-        elif not flats and tr.remaining:
-            tr.progress, tr.finished = len(tr.tour), True
+        elif not flats and tr.remaining:  # (its tour cut to what it flew: where it is holds)
+            tr.tour, tr.at, tr.finished = tr.tour[:tr.progress], at, True
             self._changes += 1
 
     def _unowned(self) -> list[int]:
