@@ -97,11 +97,11 @@ def test_a_scout_done_with_its_tour_is_sent_home_and_the_mission_completes_when_
 
 
 def test_a_scout_done_early_takes_over_part_of_the_longest_tour_left() -> None:
-    """d1 is done while d2 has passed one of its cells and d3 none: d1 takes over part of the
+    """d1 is done while d2 has passed half its cells and d3 none: d1 takes over part of the
     longest flight left (counted from the cells last passed), d3's, and the two parts hold
     exactly what d3 had left; d2 is left alone."""
     d, tasks = started()
-    d.on_status(status(tasks["d2"], 1, t=4.0), 4.0)
+    d.on_status(status(tasks["d2"], len(tasks["d2"].cell_array) // 2, t=4.0), 4.0)
     left = list(d.tracks["d3"].remaining)
     d.on_status(status(tasks["d1"], len(tasks["d1"].cell_array), arrived=True, t=5.0), 5.0)
     new = {t.drone_id: t for t in d.take_outbox()}
