@@ -237,7 +237,7 @@ def _assign_stretches(cells: Sequence[Cell], starts: np.ndarray, cell_m: float,
     best: tuple[float, list[list[Cell]]] | None = None
     while tuple(rank) not in seen:
         seen.add(tuple(rank))
-        cuts = _balanced_split(order, starts[rank], tc, tol=1e-3 * cell_m)
+        cuts = _balanced_split(order, starts[rank], tc, tol=1e-2 * cell_m)
         cost = np.zeros((len(starts), len(starts)))
         for c, (i, j) in enumerate(zip(cuts, cuts[1:])):
             if j > i:
