@@ -28,7 +28,8 @@ from agents.shortest import shortest_path
 from agents.tree import Point, Tree
 from common.config import PlanningConfig
 from common.geometry import path_length
-from common.occupancy import BlockedGrid, nearest_free
+from common.occupancy import BlockedGrid, nearest_free, shadow_test
+from common.shadow import Shadow
 
 log = logging.getLogger(__name__)
 PLAN_AHEAD_M = 12.0  # a planning job stops adding legs once the path is this long
@@ -101,14 +102,19 @@ def _plan_leg(grid: BlockedGrid, check: BlockedGrid | None, cur: Point, target: 
               params: PlanningConfig, rng: np.random.Generator, clock: Callable[[], float],
               pass_radius: float, any_angle: bool, book: LegBook, budget: Budget
               ) -> Generator[None, None, tuple[list[Point] | None, str]]:
-    """One leg from ``cur`` to goal ``k`` at ``target`` (moved to free ground, ``hidden_m``
-    clear of what is mapped where there is such ground near, or to a point within
+    """One leg from ``cur`` to goal ``k`` at ``target`` (moved to free ground where there is
+    such ground near: out of the shadows of what is mapped (``common.shadow``) and
+    ``hidden_m`` clear of it, else as much of that as there is; or to a point within
     ``pass_radius`` that ``cur`` sees): the path, or None and why."""
     p = params
-    goal = nearest_free(grid, *target, p.goal_shift_m, p.hidden_m) \
+    shadow = Shadow(p.shadow_m, p.inflation_m + p.slack_m) if p.shadow_m > 0 else None
+    goal = nearest_free(grid, *target, p.goal_shift_m, p.hidden_m, shadow) \
+        or nearest_free(grid, *target, p.goal_shift_m, 0.0, shadow) \
+        or nearest_free(grid, *target, p.goal_shift_m, p.hidden_m) \
         or nearest_free(grid, *target, p.goal_shift_m)
     if goal is not None and not grid.segment_free(*cur, *goal):
-        goal = straight_goal(grid, cur, target, pass_radius, budget, p.hidden_m) or goal
+        goal = straight_goal(grid, cur, target, pass_radius, budget, p.hidden_m, shadow) \
+            or goal
     if goal is None:
         return None, f"the goal is inside obstacles with no free ground within {p.goal_shift_m} m"
     if grid.segment_free(*cur, *goal):
@@ -160,11 +166,14 @@ def straighten(grid: BlockedGrid, path: list[Point], marks: list[Mark], goals: S
 
 
 def straight_goal(grid: BlockedGrid, cur: Point, goal: Point, pass_radius: float,
-                  budget: Budget | None = None, beyond_m: float = 0.0) -> Point | None:
+                  budget: Budget | None = None, beyond_m: float = 0.0,
+                  shadow: Shadow | None = None) -> Point | None:
     """A free point within ``pass_radius`` [m] of ``goal``, at least ``beyond_m`` [m] from
-    blocked cells, that ``cur`` sees in a straight line (the first such of ``STRAIGHT_TRIES``
-    on each of two rings around it), or None. Each point tried counts on ``budget``."""
+    blocked cells and out of ``shadow``, that ``cur`` sees in a straight line (the first such
+    of ``STRAIGHT_TRIES`` on each of two rings around it), or None. Each point tried counts on
+    ``budget``."""
     budget = budget or unbounded()
+    clear = shadow_test(grid, *goal, pass_radius, shadow)
     for r in (0.5 * pass_radius, pass_radius):
         if r <= 0:
             continue
@@ -173,7 +182,7 @@ def straight_goal(grid: BlockedGrid, cur: Point, goal: Point, pass_radius: float
             budget.tick("straight goal")
             x, y = goal[0] + r * math.cos(a), goal[1] + r * math.sin(a)
             if not grid.blocked(x, y) and grid.room(x, y) >= beyond_m - 1e-9 \
-                    and grid.segment_free(*cur, x, y):
+                    and clear(x, y) and grid.segment_free(*cur, x, y):
                 return x, y
     return None
 

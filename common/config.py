@@ -198,6 +198,8 @@ class PlanningConfig:
     hidden_m: float = _num(0.15, 0.0, 10.0)  # goals keep this much more room: a trunk seen
     # from one side reaches further than its mapped skin (its widest radius, 0.35 m, pushed
     # goals of dense forests into pockets between trunks that later closed)
+    shadow_m: float = _num(0.7, 0.0, 10.0)  # unknown ground this near a mapped obstacle may be
+    # more of it (a trunk's widest diameter): goals stay out of it where they can (0: no such)
     max_attempts: int = _num(5, 1, 1000)  # failed replans before a goal is unreachable
     seed: int = _num(-1, -1, 2**32 - 1)  # of the planners' streams alone (-1: the mission's)
 

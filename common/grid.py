@@ -12,6 +12,8 @@ from enum import IntEnum
 
 import numpy as np
 
+CELL_HALF_DIAGONAL = math.sqrt(2) / 2  # of a square cell, in cells: its centre to a corner
+
 
 class Cell(IntEnum):
     """What the map knows of a cell."""

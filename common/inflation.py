@@ -88,11 +88,13 @@ class Inflation:
         self._reach = [inflation + MARGIN_CELLS * res for inflation in inflations_m]  # [m]
         self._grow = math.ceil(max(self._reach) / res) + 1  # cells a flag depends on
         self._occupied: np.ndarray | None = None
+        self._states = b""
         self._blocked = [np.zeros(geometry.shape, np.uint8) for _ in inflations_m]
         self._steps = [np.full(geometry.shape, STEPS_CAP, np.uint8) for _ in inflations_m]
 
     def update(self, states: np.ndarray) -> list[BlockedGrid]:
         """The grids for the map of ``Cell`` states ``states`` (row-major, unknown = free)."""
+        self._states = np.asarray(states, np.uint8).tobytes()
         occupied = np.asarray(states).reshape(self.geometry.shape) == Cell.OCCUPIED
         if self._occupied is None:
             self._rebuild(occupied)
@@ -174,4 +176,5 @@ class Inflation:
         g = self.geometry
         res = g.resolution_m
         return BlockedGrid(res, g.nx, g.ny, self._blocked[k].tobytes(),
-                           self._steps[k].tobytes(), (0.0, 0.0, g.nx * res, g.ny * res))
+                           self._steps[k].tobytes(), (0.0, 0.0, g.nx * res, g.ny * res),
+                           self._states)

@@ -15,14 +15,15 @@ least ``inflation`` from every obstacle.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.ndimage import distance_transform_edt
 
-from common.grid import Cell, GridGeometry
+from common.grid import CELL_HALF_DIAGONAL, Cell, GridGeometry
+from common.shadow import Shadow, out_of_shadow
 
-CELL_HALF_DIAGONAL = math.sqrt(2) / 2
 MARGIN_CELLS = 2 * CELL_HALF_DIAGONAL  # the obstacle in its cell, the point in its cell
 CIRCLE_MARGIN_CELLS = CELL_HALF_DIAGONAL  # exact circles: only the point in its cell
 STEPS_CAP = 16  # clearance steps are capped at this many cells (``room`` reads no further)
@@ -34,7 +35,8 @@ class BlockedGrid:
     and ``steps``: per cell, the distance from its centre to the nearest blocked cell's centre
     in whole cells (floored, 0 if blocked, at most ``STEPS_CAP``). Only the box ``bounds`` [m;
     world] may be used; everything outside it counts as blocked (a local map slice is the same
-    grid, smaller box)."""
+    grid, smaller box). ``states``: the map's ``Cell`` states the grid was inflated from
+    (row-major; empty when it was not made from a map), for ``common.shadow``."""
 
     res: float
     nx: int
@@ -42,6 +44,7 @@ class BlockedGrid:
     flags: bytes  # row-major, 1 = blocked
     steps: bytes  # row-major clearance in whole cells, capped at STEPS_CAP (0 = blocked)
     bounds: tuple[float, float, float, float]  # xmin, ymin, xmax, ymax
+    states: bytes = b""
 
     def _inside(self, x: float, y: float) -> bool:
         x0, y0, x1, y1 = self.bounds
@@ -118,7 +121,7 @@ class BlockedGrid:
         """The same grid, usable only inside the box (clipped to the current bounds)."""
         x0, y0, x1, y1 = self.bounds
         box = (max(x0, xmin), max(y0, ymin), min(x1, xmax), min(y1, ymax))
-        return BlockedGrid(self.res, self.nx, self.ny, self.flags, self.steps, box)
+        return BlockedGrid(self.res, self.nx, self.ny, self.flags, self.steps, box, self.states)
 
 
 def clearance_steps(blocked: np.ndarray) -> np.ndarray:
@@ -133,11 +136,11 @@ def clearance_steps(blocked: np.ndarray) -> np.ndarray:
     return out
 
 
-def _grid(geometry: GridGeometry, blocked: np.ndarray) -> BlockedGrid:
+def _grid(geometry: GridGeometry, blocked: np.ndarray, states: bytes = b"") -> BlockedGrid:
     res = geometry.resolution_m
     return BlockedGrid(res, geometry.nx, geometry.ny, blocked.astype(np.uint8).tobytes(),
                        clearance_steps(blocked).tobytes(),
-                       (0.0, 0.0, geometry.nx * res, geometry.ny * res))
+                       (0.0, 0.0, geometry.nx * res, geometry.ny * res), states)
 
 
 def blocked_from_map(geometry: GridGeometry, states: np.ndarray,
@@ -161,12 +164,13 @@ def blocked_grids(geometry: GridGeometry, states: np.ndarray,
                   inflations_m: tuple[float, ...]) -> list[BlockedGrid]:
     """``blocked_from_map`` for several inflations [m] at the cost of one distance transform
     of the map (plus one per grid for its clearance steps)."""
-    occupied = np.asarray(states).reshape(geometry.shape) == Cell.OCCUPIED
+    cells = np.asarray(states, np.uint8).reshape(geometry.shape)
+    occupied, known = cells == Cell.OCCUPIED, cells.tobytes()
     if not occupied.any():
-        return [_grid(geometry, occupied) for _ in inflations_m]
+        return [_grid(geometry, occupied, known) for _ in inflations_m]
     distance = distance_transform_edt(~occupied) * geometry.resolution_m
     margin = MARGIN_CELLS * geometry.resolution_m
-    return [_grid(geometry, distance <= inflation + margin) for inflation in inflations_m]
+    return [_grid(geometry, distance <= inflation + margin, known) for inflation in inflations_m]
 
 
 def blocked_from_circles(geometry: GridGeometry, circles: np.ndarray,
@@ -189,25 +193,63 @@ def blocked_from_circles(geometry: GridGeometry, circles: np.ndarray,
 
 
 def nearest_free(grid: BlockedGrid, x: float, y: float, radius: float,
-                 beyond_m: float = 0.0) -> tuple[float, float] | None:
+                 beyond_m: float = 0.0, shadow: Shadow | None = None
+                 ) -> tuple[float, float] | None:
     """The centre of the free cell inside the bounds nearest to (x, y), within ``radius`` [m],
-    at least ``beyond_m`` [m] from every blocked cell (centre to centre); (x, y) itself if it
-    is such; None if there is none."""
-    need = math.ceil(beyond_m / grid.res - 1e-9) if beyond_m > 0 else 1
-    if grid.room(x, y) >= need * grid.res - 1e-9:
-        return x, y
+    at least ``beyond_m`` [m] from every blocked cell (centre to centre) and, given a
+    ``shadow`` and the grid's map states, out of it; (x, y) itself if it is such; None if
+    there is none."""
     res = grid.res
-    c0 = max(0, math.floor((max(x - radius, grid.bounds[0])) / res))
-    c1 = min(grid.nx, math.ceil(min(x + radius, grid.bounds[2]) / res))
-    r0 = max(0, math.floor((max(y - radius, grid.bounds[1])) / res))
-    r1 = min(grid.ny, math.ceil(min(y + radius, grid.bounds[3]) / res))
+    need = math.ceil(beyond_m / res - 1e-9) if beyond_m > 0 else 1
+    roomy = grid.room(x, y) >= need * res - 1e-9
+    shaded = shadow is not None and len(grid.states) == grid.nx * grid.ny
+    if roomy and not shaded:
+        return x, y
+    r0, r1, c0, c1 = _window(grid, x, y, radius)
     if c1 <= c0 or r1 <= r0:
         return None
-    steps = np.frombuffer(grid.steps, np.uint8).reshape(grid.ny, grid.nx)[r0:r1, c0:c1]
-    rows, cols = np.nonzero(steps >= need)
+    ok = np.frombuffer(grid.steps, np.uint8).reshape(grid.ny, grid.nx)[r0:r1, c0:c1] >= need
+    if shaded:
+        assert shadow is not None
+        states = np.frombuffer(grid.states, np.uint8).reshape(grid.ny, grid.nx)
+        ok &= out_of_shadow(states, res, slice(r0, r1), slice(c0, c1), shadow)
+        if roomy and ok[math.floor(y / res) - r0, math.floor(x / res) - c0]:
+            return x, y
+    rows, cols = np.nonzero(ok)
     if not len(rows):
         return None
     cx, cy = (cols + c0 + 0.5) * res, (rows + r0 + 0.5) * res
     d = np.hypot(cx - x, cy - y)
     k = int(np.argmin(d))
     return (float(cx[k]), float(cy[k])) if d[k] <= radius else None
+
+
+def shadow_test(grid: BlockedGrid, x: float, y: float, radius: float,
+                shadow: Shadow | None) -> Callable[[float, float], bool]:
+    """Whether a point inside the bounds within ``radius`` [m] of (x, y) is out of ``shadow``
+    on the grid's map (always true without a shadow or map states)."""
+    if shadow is None or len(grid.states) != grid.nx * grid.ny:
+        return lambda _x, _y: True
+    res = grid.res
+    r0, r1, c0, c1 = _window(grid, x, y, radius)
+    if c1 <= c0 or r1 <= r0:
+        return lambda _x, _y: True
+    states = np.frombuffer(grid.states, np.uint8).reshape(grid.ny, grid.nx)
+    clear = out_of_shadow(states, res, slice(r0, r1), slice(c0, c1), shadow)
+
+    def test(px: float, py: float) -> bool:
+        row, col = math.floor(py / res) - r0, math.floor(px / res) - c0
+        return not (0 <= row < clear.shape[0] and 0 <= col < clear.shape[1]) \
+            or bool(clear[row, col])
+    return test
+
+
+def _window(grid: BlockedGrid, x: float, y: float, radius: float) -> tuple[int, int, int, int]:
+    """Rows r0:r1 and columns c0:c1 of the cells within ``radius`` [m] of (x, y) (as a
+    square) inside the bounds; empty if there are none."""
+    res, (bx0, by0, bx1, by1) = grid.res, grid.bounds
+    c0 = max(0, math.floor(max(x - radius, bx0) / res))
+    c1 = min(grid.nx, math.floor(min(x + radius, bx1) / res) + 1)
+    r0 = max(0, math.floor(max(y - radius, by0) / res))
+    r1 = min(grid.ny, math.floor(min(y + radius, by1) / res) + 1)
+    return r0, r1, c0, c1

@@ -173,3 +173,56 @@ def test_a_goal_keeps_the_hidden_margin_from_what_is_mapped_where_there_is_room(
     end = legs.path[legs.marks[0].row]  # where the leg to the goal ends
     assert grid.room(*end) >= PARAMS.hidden_m - 1e-9 and not legs.marks[0].reason
     assert math.dist(end, centre) - radius >= 0.15
+
+
+def _seen_from(views: list[tuple[float, float]], centre: tuple[float, float], radius: float,
+               geometry: GridGeometry, beams: int = 180, reach: float = 8.0) -> np.ndarray:
+    """Map states of one trunk as a lidar of ``beams`` beams maps it from ``views``: free cells
+    along each beam up to half a cell before its hit, occupied at the hit."""
+    states = np.zeros(geometry.shape, np.uint8)
+    res = geometry.resolution_m
+    for vx, vy in views:
+        for a in np.arange(beams) * 2 * math.pi / beams:
+            ux, uy = math.cos(a), math.sin(a)
+            fx, fy = vx - centre[0], vy - centre[1]
+            b = fx * ux + fy * uy
+            disc = b * b - (fx * fx + fy * fy - radius * radius)
+            t = -b - math.sqrt(disc) if disc >= 0 else math.inf
+            t = t if t > 0 else math.inf  # the trunk behind the beam
+            end = min(t, reach)
+            s = np.arange(0.0, max(end - res / 2, 0.0), res / 2)
+            x, y = vx + s * ux, vy + s * uy
+            inside = (x >= 0) & (x < geometry.width_m) & (y >= 0) & (y < geometry.height_m)
+            rows, cols = (y[inside] / res).astype(int), (x[inside] / res).astype(int)
+            states[rows, cols] = np.where(states[rows, cols] == Cell.OCCUPIED, Cell.OCCUPIED,
+                                          Cell.FREE)
+            if t <= reach:
+                states[int((vy + t * uy) / res), int((vx + t * ux) / res)] = Cell.OCCUPIED
+    return states.reshape(-1)
+
+
+def test_a_goal_inside_a_trunk_seen_from_one_side_is_moved_to_where_it_is_seen() -> None:
+    """The default mission's seed 3 on the comb's tours: a cell's centre inside a 0.35 m trunk
+    that scout d1 had seen from its south-east only; moved to the nearest free ground with the
+    hidden margin, the goal sat 0.08 m from the trunk's unseen north side, and the scout came
+    within 0.10 m of it. Out of the trunk's shadow, the goal keeps the inflation."""
+    geometry = GridGeometry(10.0, 10.0, 0.1)
+    centre, radius = (5.0, 5.0), 0.35
+    views = [(6.0, y) for y in np.arange(2.0, 4.95, 0.25)]  # flying north past its east side
+    check, grid = blocked_grids(geometry, _seen_from(views, centre, radius, geometry),
+                                (PARAMS.inflation_m, PARAMS.inflation_m + PARAMS.slack_m))
+    target = (5.2, 5.17)
+    near = nearest_free(grid, *target, PARAMS.goal_shift_m, PARAMS.hidden_m)
+    assert near is not None and math.dist(near, centre) - radius < 0.15  # the old placement
+    job = plan_legs(grid, check, (6.0, 4.9), [target], 0, PARAMS, np.random.default_rng(0),
+                    clock_of([0.0]), 0.35, False, mock.Mock(plans=[], planning_ms=[]))
+    while True:
+        try:
+            next(job)
+        except StopIteration as done:
+            legs = done.value
+            break
+    end = legs.path[legs.marks[0].row]
+    assert not legs.marks[0].reason and math.dist(end, target) <= PARAMS.goal_shift_m
+    assert math.dist(end, centre) - radius >= PARAMS.inflation_m
+    assert exact_clearance(legs.path, np.array([[*centre, radius]])) >= 0.15
