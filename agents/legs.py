@@ -105,7 +105,9 @@ def _plan_leg(grid: BlockedGrid, check: BlockedGrid | None, cur: Point, target: 
     """One leg from ``cur`` to goal ``k`` at ``target`` (moved to free ground where there is
     such ground near: out of the shadows of what is mapped (``common.shadow``) and
     ``hidden_m`` clear of it, else as much of that as there is; or to a point within
-    ``pass_radius`` that ``cur`` sees): the path, or None and why."""
+    ``pass_radius`` that ``cur`` sees, out of the shadows if there is one): the path, or None
+    and why. (A straight leg to a point in a shadow beats a search: RRT* gave up goals along
+    a gap between trunks at the area's edge that a straight line crossed, crowded seed 2.)"""
     p = params
     shadow = Shadow(p.shadow_m, p.inflation_m + p.slack_m) if p.shadow_m > 0 else None
     goal = nearest_free(grid, *target, p.goal_shift_m, p.hidden_m, shadow) \
@@ -114,7 +116,7 @@ def _plan_leg(grid: BlockedGrid, check: BlockedGrid | None, cur: Point, target: 
         or nearest_free(grid, *target, p.goal_shift_m)
     if goal is not None and not grid.segment_free(*cur, *goal):
         goal = straight_goal(grid, cur, target, pass_radius, budget, p.hidden_m, shadow) \
-            or goal
+            or straight_goal(grid, cur, target, pass_radius, budget, p.hidden_m) or goal
     if goal is None:
         return None, f"the goal is inside obstacles with no free ground within {p.goal_shift_m} m"
     if grid.segment_free(*cur, *goal):
