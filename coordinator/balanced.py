@@ -21,6 +21,7 @@ Cell = tuple[int, int]  # (column, row) of the coverage grid
 Point = tuple[float, float]  # (x, y) [m, world]
 
 _QUARTER = np.pi / 2
+COMB_REACH_CELLS = 2.0  # a comb is tried when every drone starts this near one corner cell
 
 
 def _turn_cost(cell_m: float, turn_cost_m: float | None) -> float:
@@ -236,7 +237,7 @@ def _assign_stretches(cells: Sequence[Cell], starts: np.ndarray, cell_m: float,
     best: tuple[float, list[list[Cell]]] | None = None
     while tuple(rank) not in seen:
         seen.add(tuple(rank))
-        cuts = _balanced_split(order, starts[rank], tc, tol=1e-3 * cell_m)
+        cuts = _balanced_split(order, starts[rank], tc, tol=1e-2 * cell_m)
         cost = np.zeros((len(starts), len(starts)))
         for c, (i, j) in enumerate(zip(cuts, cuts[1:])):
             if j > i:
@@ -248,6 +249,68 @@ def _assign_stretches(cells: Sequence[Cell], starts: np.ndarray, cell_m: float,
         rank = list(np.argsort(col, kind="stable"))
     assert best is not None and sum(map(len, best[1])) == n
     return best[1]
+
+
+def _comb(cells: Collection[Cell], at: np.ndarray, cell_m: float, tc: float,
+          transposed: bool) -> list[list[Cell]] | None:
+    """A split of ``cells`` for drones that all start near one corner cell of their bounding
+    box (within ``COMB_REACH_CELLS``), in which the flight out is part of the scan: one tour
+    per row of ``at``, or None (drones not so, or too few columns and rows for them).
+
+    Seen from that corner (u away along columns, v along rows; ``transposed`` swaps them),
+    drone j flies along row v = N - 1 - j (its corridor, over the nearer strips) to its strip
+    of whole columns and scans it from that row up, so the farthest strip has the nearest row.
+    The strips' widths (up to 2 U / N + 2 columns) minimise the makespan as if no cell were
+    missing (a dynamic programme over where each strip starts)."""
+    n = len(at)
+    lo, hi = np.min(list(cells), axis=0), np.max(list(cells), axis=0)
+    centre = at.mean(axis=0) / cell_m - 0.5
+    flip = np.abs(centre - hi) < np.abs(centre - lo)  # the corner near the drones: u, v >= 0
+    corner = (np.where(flip, hi, lo) + 0.5) * cell_m
+    if np.hypot(*(at - corner).T).max() > COMB_REACH_CELLS * cell_m:
+        return None
+    if transposed:
+        flip = flip[::-1]
+
+    def to_cell(u: int, v: int) -> Cell:
+        x, y = (v, u) if transposed else (u, v)
+        return (int(hi[0] - x if flip[0] else lo[0] + x), int(hi[1] - y if flip[1] else lo[1] + y))
+
+    width, height = (hi - lo + 1)[::-1] if transposed else hi - lo + 1
+    if n > width or n >= height:
+        return None
+    widest = 2 * width // n + 2
+
+    def region(j: int, u0: int, u1: int) -> list[Cell]:
+        row = n - 1 - j
+        out = [to_cell(u, row) for u in range(u0)]
+        for u in range(u0, u1):
+            rows = range(row, height) if (u - u0) % 2 == 0 else range(height - 1, row - 1, -1)
+            out += [to_cell(u, v) for v in rows]
+        return [c for c in out if c in cells]
+
+    def cost(j: int, u0: int, u1: int) -> float:
+        """The tour's cost [m] as if no cell were missing: out to the corridor, along it, up
+        and down the strip's columns (a quarter turn into the strip, a U-turn per column)."""
+        row = n - 1 - j
+        first = (np.array(to_cell(0, row)) + 0.5) * cell_m
+        legs = u0 + (u1 - u0) * (height - row) - 1
+        return float(np.hypot(*(first - at[j])) + legs * cell_m
+                     + tc * ((u0 > 0) + 2 * (u1 - u0 - 1)))
+
+    after: dict[int, tuple[float, list[int]]] = {width: (0.0, [])}
+    for j in reversed(range(n)):  # from u0 on, drones j.. fly at best (makespan, their cuts)
+        here = {}
+        for u0 in range(width - (n - j) + 1):
+            options = [(max(cost(j, u0, u1), after[u1][0]), [u1, *after[u1][1]])
+                       for u1 in range(u0 + 1, min(width, u0 + widest) + 1) if u1 in after]
+            if options:
+                here[u0] = min(options)
+        after = here
+    if 0 not in after:
+        return None
+    cuts = [0, *after[0][1]]
+    return [region(j, cuts[j], cuts[j + 1]) for j in range(n)]  # each in the order to fly it
 
 
 def _grid_graph(cells: Collection[Cell]) -> nx.Graph:
@@ -365,9 +428,11 @@ def balanced_tours(cells: Collection[Cell], starts: Mapping[str, Point], cell_m:
 
     Method: each of the 8 boustrophedon orders of all cells is cut into one consecutive stretch
     per drone with the smallest makespan (bisection), matched to the drones (bottleneck
-    assignment); a region's second piece in one component goes to a touching region, each
-    region is re-flown as its cheapest serpentine, and the best of the 8 is polished by moving
-    border cells out of the costliest region.
+    assignment); a region's second piece in one component goes to a touching region, and each
+    region is re-flown as its cheapest serpentine. When every drone starts at one corner, the
+    two combs (``_comb``: each drone's flight out runs along a row of its own, scanned) are
+    candidates too. The best of the 8 and the better comb are each polished by moving border
+    cells out of the costliest region, and the better of the two is the split.
     """
     if not starts:
         raise ValueError("need at least one drone")
@@ -382,14 +447,29 @@ def balanced_tours(cells: Collection[Cell], starts: Mapping[str, Point], cell_m:
         return {d: [] for d in drones}
     graph = _grid_graph(cells)
     at = np.array([starts[d] for d in drones], dtype=float).reshape(-1, 2)
-    best: _Regions | None = None
+    candidates: list[_Regions] = []
     for order in _sweeps(cells):
         regions = _Regions(graph, starts, cell_m, tc)
         for drone, stretch in zip(drones, _assign_stretches(order, at, cell_m, tc)):
             regions.give(drone, stretch)
         regions.make_contiguous()
-        if best is None or regions.makespan() < best.makespan() - 1e-9:
+        if not candidates or regions.makespan() < candidates[0].makespan() - 1e-9:
+            candidates[:1] = [regions]
+    for transposed in (False, True):
+        comb = _comb(cells, at, cell_m, tc, transposed)
+        if comb is None:
+            continue
+        cost = np.array([[tour_cost(t, starts[d], cell_m, turn_cost_m=tc) for t in comb]
+                         for d in drones])
+        regions = _Regions(graph, starts, cell_m, tc)
+        for drone, k in zip(drones, _bottleneck_assignment(cost)):
+            regions.give(drone, comb[k])
+        regions.make_contiguous()
+        if len(candidates) < 2 or regions.makespan() < candidates[1].makespan() - 1e-9:
+            candidates[1:] = [regions]
+    best = candidates[0]
+    for regions in candidates:
+        regions.rebalance(max_moves)
+        if regions.makespan() < best.makespan() - 1e-9:
             best = regions
-    assert best is not None
-    best.rebalance(max_moves)
     return {d: best.tour(d)[0] for d in drones}

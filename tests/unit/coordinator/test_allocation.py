@@ -154,7 +154,7 @@ def test_any_cells_are_partitioned_and_kept_contiguous(cols, rows, drones, holes
 def test_leftovers_are_re_split_when_a_drone_leaves(done, leaving) -> None:
     """Each drone of a 3-drone plan has flown ``done`` cells; two carry on from there. What is
     left falls into 1-3 components; within each, every region stays in one piece, and the
-    makespan stays within 1.5x the bound (1.16-1.42x measured; the bound ignores the hops
+    makespan stays within 1.5x the bound (1.09-1.28x measured; the bound ignores the hops
     between components; keeping only each region's largest piece overall scored 1.65-1.71x)."""
     tours = balanced_tours(GRID, clustered(3), CELL_M)
     left = {c for tour in tours.values() for c in tour[done:]}
@@ -178,7 +178,7 @@ def test_clustered_start_is_near_the_bound_and_beats_the_papers_bfs() -> None:
     sweep = [(c if r % 2 == 0 else 9 - c, r) for r in range(10) for c in range(10)]
     equal = makespan({d: sweep[34 * i:34 * (i + 1)] for i, d in enumerate(starts)}, starts,
                      CELL_M)
-    assert ours <= 1.25 * bound < min(bfs, equal)  # 116.0 m measured: 1.15x
+    assert ours <= 1.25 * bound < min(bfs, equal)  # 111.0 m measured: 1.10x
     print(f"bound {bound:.1f} m, ours {ours:.1f} m, equal counts {equal:.1f} m, BFS {bfs:.1f} m")
 
 
@@ -188,10 +188,22 @@ def test_clustered_start_beats_the_papers_bfs_for_any_swarm_size(drones) -> None
     tours = balanced_tours(GRID, starts, CELL_M)
     ours = makespan(tours, starts, CELL_M)
     bfs = makespan(bfs_multi_drones((10, 10), drones), starts, CELL_M)
-    assert ours < 0.5 * bfs  # 0.41x, 0.27x, 0.23x, 0.28x measured
-    assert ours <= 1.35 * lower_bound(GRID, starts)  # 1.09x, 1.15x, 1.15x, 1.27x measured
+    assert ours < 0.5 * bfs  # 0.41x, 0.26x, 0.22x, 0.26x measured
+    assert ours <= 1.35 * lower_bound(GRID, starts)  # 1.09x, 1.09x, 1.10x, 1.15x measured
     turns = {d: round(tour_turns(t, starts[d], CELL_M), 1) for d, t in tours.items()}
     print(f"{drones} drones: ours {ours:.1f} m, BFS {bfs:.1f} m, turns {turns}")
+
+
+def test_from_one_corner_the_flight_out_is_part_of_the_scan() -> None:
+    """Ten drones at the corner of 20 x 20 cells (the ten-scout scenario's): cut from one
+    serpentine, the far drones' regions cost them the flight out over the near ones' (165.8 m,
+    1.31x the bound); flown out along corridors of their own (the comb), 150.4 m, 1.19x."""
+    grid = {(c, r) for c in range(20) for r in range(20)}
+    starts = {f"d{i + 1}": (1.0 + 0.6 * (i % 4), 1.0 + 0.6 * (i // 4)) for i in range(10)}
+    tours = balanced_tours(grid, starts, CELL_M)
+    assert_partition(tours, grid)
+    assert all(nx.is_connected(nx.grid_2d_graph(20, 20).subgraph(t)) for t in tours.values())
+    assert makespan(tours, starts, CELL_M) <= 1.25 * lower_bound(grid, starts)
 
 
 def test_far_apart_starts_each_take_the_cells_near_them() -> None:
