@@ -202,7 +202,7 @@ def nearest_free(grid: BlockedGrid, x: float, y: float, radius: float,
     res = grid.res
     need = math.ceil(beyond_m / res - 1e-9) if beyond_m > 0 else 1
     roomy = grid.room(x, y) >= need * res - 1e-9
-    shaded = shadow is not None and len(grid.states) == grid.nx * grid.ny
+    shaded = shadow is not None and _has_states(grid)
     if roomy and not shaded:
         return x, y
     r0, r1, c0, c1 = _window(grid, x, y, radius)
@@ -211,8 +211,7 @@ def nearest_free(grid: BlockedGrid, x: float, y: float, radius: float,
     ok = np.frombuffer(grid.steps, np.uint8).reshape(grid.ny, grid.nx)[r0:r1, c0:c1] >= need
     if shaded:
         assert shadow is not None
-        states = np.frombuffer(grid.states, np.uint8).reshape(grid.ny, grid.nx)
-        ok &= out_of_shadow(states, res, slice(r0, r1), slice(c0, c1), shadow)
+        ok &= _out_of_shadow(grid, (r0, r1, c0, c1), shadow)
         if roomy and ok[math.floor(y / res) - r0, math.floor(x / res) - c0]:
             return x, y
     rows, cols = np.nonzero(ok)
@@ -228,14 +227,13 @@ def shadow_test(grid: BlockedGrid, x: float, y: float, radius: float,
                 shadow: Shadow | None) -> Callable[[float, float], bool]:
     """Whether a point inside the bounds within ``radius`` [m] of (x, y) is out of ``shadow``
     on the grid's map (always true without a shadow or map states)."""
-    if shadow is None or len(grid.states) != grid.nx * grid.ny:
+    if shadow is None or not _has_states(grid):
         return lambda _x, _y: True
     res = grid.res
     r0, r1, c0, c1 = _window(grid, x, y, radius)
     if c1 <= c0 or r1 <= r0:
         return lambda _x, _y: True
-    states = np.frombuffer(grid.states, np.uint8).reshape(grid.ny, grid.nx)
-    clear = out_of_shadow(states, res, slice(r0, r1), slice(c0, c1), shadow)
+    clear = _out_of_shadow(grid, (r0, r1, c0, c1), shadow)
 
     def test(px: float, py: float) -> bool:
         row, col = math.floor(py / res) - r0, math.floor(px / res) - c0
@@ -253,3 +251,17 @@ def _window(grid: BlockedGrid, x: float, y: float, radius: float) -> tuple[int, 
     r0 = max(0, math.floor(max(y - radius, by0) / res))
     r1 = min(grid.ny, math.floor(min(y + radius, by1) / res) + 1)
     return r0, r1, c0, c1
+
+
+def _has_states(grid: BlockedGrid) -> bool:
+    """Whether the grid carries its map's states (``common.shadow`` needs them)."""
+    return len(grid.states) == grid.nx * grid.ny
+
+
+def _out_of_shadow(grid: BlockedGrid, window: tuple[int, int, int, int],
+                   shadow: Shadow) -> np.ndarray:
+    """``common.shadow.out_of_shadow`` over rows r0:r1 and columns c0:c1 (``window``) of the
+    grid's map."""
+    r0, r1, c0, c1 = window
+    states = np.frombuffer(grid.states, np.uint8).reshape(grid.ny, grid.nx)
+    return out_of_shadow(states, grid.res, slice(r0, r1), slice(c0, c1), shadow)

@@ -140,6 +140,18 @@ def _check_index(nodes, later, queries, cell: float, radius: float) -> None:
         assert math.isclose(d[m], d.min(), abs_tol=1e-12)
 
 
+def legs_to(grid, check, start, goal):
+    """``plan_legs`` from ``start`` to the one ``goal`` with a 0.35 m pass radius, run to its
+    end: the legs it planned."""
+    job = plan_legs(grid, check, start, [goal], 0, PARAMS, np.random.default_rng(0),
+                    clock_of([0.0]), 0.35, False, mock.Mock(plans=[], planning_ms=[]))
+    while True:
+        try:
+            next(job)
+        except StopIteration as done:
+            return done.value
+
+
 def _half_seen_trunk(centre: tuple[float, float], radius: float) -> np.ndarray:
     """Map states of a 10 m x 10 m area at 0.1 m where only the west third of a trunk's skin
     is mapped (what a drone sees of it from the west)."""
@@ -162,14 +174,7 @@ def test_a_goal_keeps_the_hidden_margin_from_what_is_mapped_where_there_is_room(
     assert moved is not None and grid.room(*moved) >= PARAMS.hidden_m - 1e-9
     assert math.dist(moved, centre) - radius >= 0.15  # the least clearance a drone may have
     assert nearest_free(grid, *goal, 0.05, PARAMS.hidden_m) is None  # no such room so near
-    job = plan_legs(grid, _check, (1.0, 5.0), [goal], 0, PARAMS, np.random.default_rng(0),
-                    clock_of([0.0]), 0.35, False, mock.Mock(plans=[], planning_ms=[]))
-    while True:
-        try:
-            next(job)
-        except StopIteration as done:
-            legs = done.value
-            break
+    legs = legs_to(grid, _check, (1.0, 5.0), goal)
     end = legs.path[legs.marks[0].row]  # where the leg to the goal ends
     assert grid.room(*end) >= PARAMS.hidden_m - 1e-9 and not legs.marks[0].reason
     assert math.dist(end, centre) - radius >= 0.15
@@ -214,14 +219,7 @@ def test_a_goal_inside_a_trunk_seen_from_one_side_is_moved_to_where_it_is_seen()
     target = (5.2, 5.17)
     near = nearest_free(grid, *target, PARAMS.goal_shift_m, PARAMS.hidden_m)
     assert near is not None and math.dist(near, centre) - radius < 0.15  # the old placement
-    job = plan_legs(grid, check, (6.0, 4.9), [target], 0, PARAMS, np.random.default_rng(0),
-                    clock_of([0.0]), 0.35, False, mock.Mock(plans=[], planning_ms=[]))
-    while True:
-        try:
-            next(job)
-        except StopIteration as done:
-            legs = done.value
-            break
+    legs = legs_to(grid, check, (6.0, 4.9), target)
     end = legs.path[legs.marks[0].row]
     assert not legs.marks[0].reason and math.dist(end, target) <= PARAMS.goal_shift_m
     assert math.dist(end, centre) - radius >= PARAMS.inflation_m
