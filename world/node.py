@@ -11,8 +11,9 @@ command's reference with the controller, braking to rest along the way it led on
 failsafe (brake there or hold, then land).
 With a coordinator the world holds its tick of every tick's frame before flying that frame
 (``common.ticks``). Real-time mode does not wait: it paces frames to the wall clock times
-``sim.realtime_factor`` and uses the newest commands; one that answers a frame before the last
-is flown as its reference on the state of now. The run ends when stopped, at
+``sim.realtime_factor``: it waits for each frame's commands no longer than the frame's slot
+of wall time and uses the newest ones; one that answers an earlier frame is flown as its
+reference on the state of now. The run ends when stopped, at
 ``sim.max_sim_time_s``, or at the frame of the coordinator's final tick (without ticks: on its
 final mission status). What a wall-clock bound decided goes into ``nondeterminism``.
 """
@@ -76,6 +77,7 @@ class WorldNode:
                  coordinator: bool = False) -> None:
         self.cfg = cfg
         self.clock = clock  # wall time: the bounds on waiting for agents, real-time pacing
+        self.paced_start = 0.0  # wall s the run's first frame started at (real-time pacing)
         self.perception = perception
         self._after_each_step = perception.tick if perception is not None else None
         self.run_dir = run_dir
@@ -87,6 +89,7 @@ class WorldNode:
         self.frame = 0
         self.frame_dt = cfg.sim.steps_per_frame / cfg.sim.physics_hz
         self.silences = 0  # times the world gave up waiting for an agent
+        self.late_frames = 0  # paced: frames a present agent had not answered in their slot
         self.coordinator = CoordinatorLink(coordinator)
         self.nondeterminism: list[dict] = []  # what a wall-clock bound decided: sim s, why
         self.heartbeat: Heartbeat | None = None  # while ``run`` runs
@@ -318,6 +321,23 @@ class WorldNode:
                     self.event(EventKind.AGENT_SILENT, d, why)
                     self.note_nondeterminism(f"agent {d} silent: {why}")
 
+    def _gather_paced(self) -> None:
+        """Real time: take commands until every present agent answered this frame or the
+        frame's slot of wall time is over (an agent that misses it answered an earlier frame:
+        ``_apply`` flies that command's reference on the state of now)."""
+        slot_end = (self.paced_start
+                    + (self.frame + 1) * self.frame_dt / self.cfg.sim.realtime_factor)
+        while any(link.present and link.cmd_frame < self.frame for link in self.links.values()):
+            remaining = slot_end - self.clock()
+            if remaining <= 0:
+                return
+            try:
+                with self._waiting():
+                    item = self._inbox.get(timeout=remaining)
+            except queue.Empty:
+                return
+            self._handle(item)
+
     def _await_tick(self) -> None:
         """Before flying a tick's frame, hold the coordinator's tick of it (while the coordinator
         is there and alive); a final phase there ends the run at this frame."""
@@ -351,18 +371,20 @@ class WorldNode:
 
     def _apply(self) -> None:
         """Set every drone's rotor speeds for this frame: its command's when the command
-        answers this frame (paced: the one before), else the controller's on its newest
-        command's reference, braking on (``common.trajectory.Braking``); after
-        ``sim.failsafe_after`` frames without a command, the failsafe's."""
+        answers this frame, else the controller's on its newest command's reference, braking
+        on (``common.trajectory.Braking``); after ``sim.failsafe_after`` frames without a
+        command, the failsafe's."""
         cfg = self.cfg
         for d, link in self.links.items():
             i = self.index[d]
+            paced_late = not cfg.sim.lockstep and link.present and link.cmd_frame < self.frame
+            self.late_frames += paced_late
             if link.fresh:
                 link.fresh, link.missed = False, 0
                 if link.failsafe is not None:
                     link.failsafe = None
                     self.event(EventKind.AGENT_BACK, d, "agent flies its drone again")
-                late = not cfg.sim.lockstep and link.cmd_frame < self.frame - 1
+                late = not cfg.sim.lockstep and link.cmd_frame < self.frame
                 self.physics.set_rpm(i, self._fly_reference(i, link) if late and link.braking
                                      else link.rpm)
                 if link.release:
@@ -414,6 +436,8 @@ class WorldNode:
         self._drain()  # presence changes and late answers, also from agents not waited for
         if self.cfg.sim.lockstep:
             self._gather()
+        else:
+            self._gather_paced()
         self._apply()
         self.physics.step(self.cfg.sim.steps_per_frame, self._after_each_step)
         self.frame += 1
@@ -442,7 +466,7 @@ class WorldNode:
         self.wait_for_agents(stop)
         self.event(EventKind.STARTED, detail=f"{len(self.ids)} drones, "
                    f"{'lockstep' if self.cfg.sim.lockstep else 'real time'}")
-        wall0 = self.clock()
+        wall0 = self.paced_start = self.clock()
         factor = self.cfg.sim.realtime_factor
         while (not stop.is_set() and self.sim_time < self.cfg.sim.max_sim_time_s
                and not self.mission_over):
@@ -460,7 +484,8 @@ class WorldNode:
         if self.run_dir is not None and self.perception is not None:
             self.perception.save_arrays(self.run_dir)
             results = {"sim_time_s": self.sim_time, "frames": self.frame,
-                       "silences": self.silences, "stopped_by": self.mission_over or "signal",
+                       "silences": self.silences, "late_frames": self.late_frames,
+                       "stopped_by": self.mission_over or "signal",
                        "nondeterminism": self.nondeterminism,
                        "bus_dropped": dict(self.bus.dropped),
                        "bus_sent": dict(self.bus.sent),
