@@ -101,6 +101,11 @@ class Inputs:
         """The newest frame whose state is held (an agent answers the newest one)."""
         return max(self.states, default=None)
 
+    def newest_untimed_before(self, frame: int) -> int | None:
+        """The newest frame before ``frame`` whose state is held and at which no tick takes
+        effect (so that acting on it never waits for a tick)."""
+        return max((f for f in self.states if f < frame and tick_of(f) is None), default=None)
+
     def take(self, frame: int, synced: bool) -> Due:
         """Everything due at ``frame`` (held or not; ask ``missing`` first), forgetting states
         of older frames: those were never answered and never will be."""

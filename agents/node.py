@@ -252,6 +252,12 @@ class AgentNode:
             return None
         synced = self._still_synced(frame)
         missing = self.inputs.missing(frame, synced)
+        if missing is not None and missing.startswith("tick") and self.outbox.owes_status(frame):
+            # caught up to a tick's frame past frames it skipped: the tick waits for a status
+            # of those, which this agent sends on acting on a frame after them
+            earlier = self.inputs.newest_untimed_before(frame)
+            if earlier is not None:
+                frame, missing = earlier, self.inputs.missing(earlier, synced)
         if missing is not None:
             if self._waiting_since is None or self._waiting_since[0] != frame:
                 self._waiting_since = (frame, self.wall_clock())

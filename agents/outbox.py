@@ -33,7 +33,7 @@ from common.messages import (
     PersonSighting,
     PlannedPath,
 )
-from common.ticks import closes_window
+from common.ticks import closes_window, decided_at, tick_of
 
 
 class Outbox:
@@ -93,6 +93,12 @@ class Outbox:
         if status_due(state.frame, status_key(flight), self._reported) or closes_window(
                 self._since, state.frame):
             self.status(state, flight)
+
+    def owes_status(self, frame: int) -> bool:
+        """Whether the tick that takes effect at ``frame`` hears frames this agent has sent no
+        status of (it skipped them, catching up): that tick waits for a status of them."""
+        tick = tick_of(frame)
+        return tick is not None and decided_at(tick) - 1 >= self._since
 
     def status(self, state: DroneState, flight: Flight) -> None:
         """A status as of ``state``'s frame, counting the reports sent since the last one."""

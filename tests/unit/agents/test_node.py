@@ -14,7 +14,7 @@ from agents.node import AgentNode, Outcome, Presence
 from agents.validation import FRAME_SLACK
 from common.config import load_config
 from common.messages import COORDINATOR, WORLD, DroneState, Task
-from common.ticks import TICK_FRAMES, closes_window
+from common.ticks import TICK_FRAMES, closes_window, tick_of
 
 CFG = load_config()
 DT = CFG.sim.steps_per_frame / CFG.sim.physics_hz
@@ -120,3 +120,28 @@ def test_an_agent_catching_up_past_a_window_closes_it_with_its_status(make_bus) 
                                                                              back)
     assert [closes_window(f, f) for f in range(2 * TICK_FRAMES)] == [
         (f + 1) % TICK_FRAMES == 0 for f in range(2 * TICK_FRAMES)]
+
+
+def test_an_agent_caught_up_to_a_tick_s_frame_first_acts_on_a_frame_before_it(make_bus) -> None:
+    """Back from a cut with the newest state at a tick's frame, past windows it skipped, an
+    agent acts on the newest frame before it that waits for no tick: its status closes the
+    windows the tick hears (three hosts, a 3 s cut, the world ahead of everyone: the agent
+    waited for that tick, the coordinator for the skipped windows' status, the world for the
+    agent's command, for ever)."""
+    node = AgentNode(CFG, make_bus("agent-d1"), "d1", None, clock=Ticks())
+    node.coordinator_present = True  # it follows the coordinator's ticks
+    for frame in range(TICK_FRAMES):
+        node.step(state(frame))
+    back = 8 * TICK_FRAMES  # a tick's frame; the tick hears frames the agent skipped
+    assert tick_of(back) is not None and node.outbox.owes_status(back)
+    for frame in range(TICK_FRAMES, back + 1):
+        node.inputs.add(state(frame))
+    acted = node.next_state(0.0)
+    assert acted is not None and acted.frame == back - 1
+    node.step(acted)
+    assert node.outbox.last_status is not None
+    assert (node.outbox.last_status.since, node.outbox.last_status.frame) == (TICK_FRAMES,
+                                                                             back - 1)
+    assert not node.outbox.owes_status(back)
+    assert node.next_state(0.0) is None  # and now it waits for the tick
+    assert node.inputs.newest() == back
