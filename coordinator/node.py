@@ -297,7 +297,8 @@ class CoordinatorNode:
     def _on_world_event(self, key: str, event: WorldEvent) -> None:
         """A stalled agent (the world stopped waiting for it) counts as lost until it answers
         again; then it is given work anew (its old assignment stays fenced off)."""
-        if problem := world_event_problem(self.cfg, event, self._now()):
+        world_s = self.hearing.world_frame / self.cfg.sim.frame_hz  # (its beats say)
+        if problem := world_event_problem(self.cfg, event, self._now(), world_s):
             self.bus.reject("world_event", key, problem)
             return
         self.hearing.world_event(event)

@@ -106,12 +106,15 @@ def status_problem(cfg: MissionConfig, status: AgentStatus, now: MissionTime) ->
             or time_problem(cfg.sim, status.frame, status.sim_time, now))
 
 
-def world_event_problem(cfg: MissionConfig, event: WorldEvent, now: MissionTime) -> str | None:
+def world_event_problem(cfg: MissionConfig, event: WorldEvent, now: MissionTime,
+                        world_s: float = 0.0) -> str | None:
     """Why world ``event`` must be dropped (None if not): about no drone or one of the mission,
-    a sound time."""
+    a sound time. The world may be as far ahead as its own beats say it got (``world_s``
+    [sim s]): it flies on without the coordinator's ticks once it found it silent."""
     if event.drone_id and event.drone_id not in cfg.all_drone_ids:
         return f"no drone {event.drone_id!r} in this mission"
-    return time_problem(cfg.sim, event.frame, event.sim_time, now)
+    ahead = MissionTime(max(now.sim_time, world_s), now.wall_since_s)
+    return time_problem(cfg.sim, event.frame, event.sim_time, ahead)
 
 
 def agent_message_problem(cfg: MissionConfig, msg: ObstacleReport | PersonReport | AgentStatus,

@@ -142,3 +142,6 @@ def test_a_world_event_is_about_no_drone_or_one_of_the_mission() -> None:
     assert world_event_problem(CFG, event(""), NOW) is None  # the world's own
     assert world_event_problem(CFG, event("ghost"), NOW) == "no drone 'ghost' in this mission"
     assert "far ahead" in world_event_problem(CFG, event(t=30.0), NOW)
+    # a world that flew on without the coordinator's ticks: as far ahead as its beats say
+    assert world_event_problem(CFG, event(t=30.0), NOW, world_s=29.0) is None
+    assert "far ahead" in world_event_problem(CFG, event(t=50.0), NOW, world_s=29.0)
