@@ -212,7 +212,7 @@ def test_a_paced_mission_ends_when_the_coordinator_says_so(repo_root, tmp_path, 
     """Paced to the wall clock (``--realtime``) the world reads no ticks: the coordinator's
     final status ends it, and every process exits by itself (an agent at the coordinator's
     final tick: the world does not fly on to its frame)."""
-    proc = launch(repo_root, "--no-dashboard", "--no-figures", *PACED, "--realtime", "1",
+    proc = launch(repo_root, "--no-dashboard", "--no-figures", *PACED, "--realtime", "3",
                   "--mission", mission, "--run-dir", str(tmp_path))
     _, err = proc.communicate(timeout=180)
     assert proc.returncode == 0, err[-2000:]
