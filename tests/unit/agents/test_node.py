@@ -59,7 +59,8 @@ def linked(bus) -> None:
 
 def test_the_world_gone_ends_the_run_after_the_grace_by_the_given_clock(make_bus, caplog
                                                                        ) -> None:
-    node = AgentNode(CFG, make_bus("agent-d1"), "d1", None, clock=Ticks(step=0.3))
+    cfg = load_config(None, {"sim.startup_timeout_s": 1.0})  # (no coordinator comes)
+    node = AgentNode(cfg, make_bus("agent-d1"), "d1", None, clock=Ticks(step=0.3))
     other = make_bus("coordinator")  # linked to a peer: not cut off, the world is gone
     linked(node.bus)
     node.inbox.put(Presence(WORLD, False))
