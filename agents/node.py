@@ -387,7 +387,7 @@ class AgentNode:
                 self._coordinator_decided = msg.frame
                 self.coordinator_responsive = True
         elif isinstance(msg, MissionStatus):
-            problem = status_problem(msg, self.clock)
+            problem = status_problem(msg, self.clock, self._reach() / self.cfg.sim.frame_hz)
             if problem is not None:
                 self.bus.reject("status", self.bus.keys.mission_status, problem)
                 return

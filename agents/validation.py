@@ -114,10 +114,13 @@ def seq_problem(seq: int, update_hz: float, sim_time: float) -> str | None:
     return None
 
 
-def status_problem(status: MissionStatus, sim_time: float) -> str | None:
-    """Why the coordinator's ``status`` lies too far ahead of ``sim_time`` [s], the newest
-    state's, or None."""
-    if status.sim_time > sim_time + CLOCK_SLACK_S:
+def status_problem(status: MissionStatus, sim_time: float, reach_s: float) -> str | None:
+    """Why the coordinator's ``status`` lies too far ahead, or None: beyond ``sim_time`` [s],
+    the newest state's, by more than ``CLOCK_SLACK_S``, and beyond ``reach_s`` [s], the latest
+    time the world can have reached since this agent last answered (``AgentNode._reach``:
+    an agent back from a cut is behind the mission, and the coordinator's statuses are not
+    forged for being ahead of it)."""
+    if status.sim_time > max(sim_time + CLOCK_SLACK_S, reach_s):
         return f"sim time {status.sim_time} is ahead of ours ({sim_time})"
     return None
 

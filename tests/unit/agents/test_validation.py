@@ -189,5 +189,9 @@ def mission_status(sim_time: float) -> MissionStatus:
 
 
 def test_a_mission_status_ahead_of_the_newest_state_is_refused() -> None:
-    assert status_problem(mission_status(10.0 + CLOCK_SLACK_S), 10.0) is None
-    assert status_problem(mission_status(12.5), 10.0) == "sim time 12.5 is ahead of ours (10.0)"
+    assert status_problem(mission_status(10.0 + CLOCK_SLACK_S), 10.0, 0.0) is None
+    assert status_problem(mission_status(12.5), 10.0, 0.0) == (
+        "sim time 12.5 is ahead of ours (10.0)")
+    # back from a cut, the agent is behind a mission the world flew on: as far as it can be
+    assert status_problem(mission_status(30.0), 10.0, 40.0) is None
+    assert status_problem(mission_status(50.0), 10.0, 40.0) is not None
