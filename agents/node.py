@@ -101,6 +101,7 @@ class AgentNode:
         self.coordinator_responsive = True  # it ticked or beat in time when last waited for
         self._coordinator_heard = -float("inf")  # wall time of its newest tick or beat
         self._coordinator_decided = -1  # its beats: it decided the ticks before this frame
+        self._coordinator_s = 0.0  # sim s of the newest tick or mission status taken
         self.world_heard = clock()  # wall time of the world's newest state or beat
         self._answered_wall = clock()  # wall time this agent last answered a frame
         self._overruns = 0  # planning or following steps dropped past their bounds, so far
@@ -246,7 +247,7 @@ class AgentNode:
             if oldest >= self.last_frame - RECENT_FRAMES:
                 break
             del self.recent[oldest]
-        self.map_link.sync(self.clock)
+        self.map_link.sync(self._mission_s())
         frame = self.inputs.newest()
         if frame is None:
             return None
@@ -365,7 +366,7 @@ class AgentNode:
             else:
                 self.inputs.add(msg)
         elif isinstance(msg, MapUpdate):
-            self.map_link.file(msg, self.clock)
+            self.map_link.file(msg, self._mission_s())
         elif isinstance(msg, Tick):
             self._coordinator_heard = self.wall_clock()
             self.coordinator_responsive = True
@@ -375,6 +376,7 @@ class AgentNode:
             elif msg.frame > self.last_frame and self.coordinator_present is not False:
                 # (its token may come after its first ticks: held, they apply once it has)
                 self._ticked, self._rejoining = True, False
+                self._coordinator_s = max(self._coordinator_s, msg.sim_time)
                 self.inputs.add(msg)
                 if MissionPhase(msg.phase).final and self.final_frame is None:
                     # lockstep: the world flies no further; paced, it stops once it hears it
@@ -392,12 +394,19 @@ class AgentNode:
                 self.bus.reject("status", self.bus.keys.mission_status, problem)
                 return
             self._coordinator_heard = max(self._coordinator_heard, self.wall_clock())
+            self._coordinator_s = max(self._coordinator_s, msg.sim_time)
             if not self._ticked:  # (a coordinator that ticks says the phase in its ticks)
                 self.phase = MissionPhase(msg.phase)
         elif isinstance(msg, Presence) and msg.role == COORDINATOR:
             self._on_coordinator(msg.present)
         elif isinstance(msg, Presence):
             self.world_gone_at = None if msg.present else self.wall_clock()
+
+    def _mission_s(self) -> float:
+        """How far the mission got [sim s], as this agent knows: its newest state's time, or
+        the coordinator's newest tick or status taken when that is later (the agent is behind,
+        resumed after a stall or back from a cut): what bounds the map updates' seq."""
+        return max(self.clock, self._coordinator_s)
 
     def _reach(self) -> int:
         """The furthest frame an input from the world or the coordinator can be stamped with

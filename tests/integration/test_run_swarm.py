@@ -185,8 +185,8 @@ def test_a_stalled_scout_is_worked_around_and_taken_back_when_it_resumes(
     assert report["deterministic"] is False  # the world's wall-clock bound decided something
     assert any(e["process"] == "world" and "agent d2 silent" in e["why"]
                for e in report["nondeterminism"]), report["nondeterminism"]
-    # resumed, it is behind the mission: the coordinator's statuses ahead of it are genuine
-    assert "status" not in json.loads((tmp_path / "agent_d2.json").read_text())["bus_dropped"]
+    # resumed, it is behind the mission: the statuses and map updates ahead of it are genuine
+    assert json.loads((tmp_path / "agent_d2.json").read_text())["bus_dropped"] == {}
 
 
 def test_with_the_rescue_drone_killed_on_its_way_a_scout_delivers_the_relief(
