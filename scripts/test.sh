@@ -8,5 +8,5 @@ cd "$ROOT"
 ruff check .
 mypy --strict common
 mypy world agents coordinator scripts/analysis scripts/view3d scripts/secure
-# two workers: the missions first, on both, then every other module (tests/conftest.py)
+# two workers: the missions one at a time on one, every other module on either (tests/conftest.py)
 exec python -m pytest -n 2 --dist loadgroup --no-loadscope-reorder --durations=25 "$@"

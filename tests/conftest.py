@@ -36,33 +36,27 @@ def hub_endpoint() -> Iterator[str]:
 
 BusFactory = Callable[[str], Bus]
 
-MISSION_MODULES = ("test_lockstep.py", "test_paced.py")  # in-process flights, first like missions
-SHARED_MISSIONS = ("small_run", "scout_killed_run")  # session fixtures: one mission, many tests
+MISSIONS = "missions"  # the xdist group of tests flown one at a time, on one worker
+MISSION_MODULES = ("test_lockstep.py", "test_paced.py")  # in-process flights, with the missions
 
 
 def flies_a_mission(item: pytest.Item) -> bool:
     """Whether ``item`` runs real mission processes (the ``slow`` marker) or an in-process
-    flight."""
+    flight that a loaded machine could push past the world's 0.5 s command bound."""
     return item.get_closest_marker("slow") is not None or item.path.name in MISSION_MODULES
 
 
-def group_of(item: pytest.Item) -> str:
-    """The xdist group of ``item``: the tests that read one shared mission together (it is
-    flown once per worker), every other mission alone, every other module as one."""
-    if not flies_a_mission(item):
-        return item.nodeid.split("::")[0]
-    shared = [name for name in SHARED_MISSIONS if name in getattr(item, "fixturenames", ())]
-    return shared[0] if shared else item.nodeid
-
-
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """Under pytest-xdist (``--dist loadgroup``): the missions run first, spread over both
-    workers (a loaded machine slows a mission and changes nothing: ``test_determinism``), each
-    with the tests of the mission it shares; the other modules fill in meanwhile."""
+    """Under pytest-xdist (``--dist loadgroup``): the tests that fly missions form one group,
+    run first and one at a time on one worker; every other module is a group of its own (its
+    module fixtures built once), spread over the workers meanwhile. (Two missions at once, one
+    of them beside two CPU hogs, were seen to judge the coordinator silent: no beat for 0.9 s
+    of wall time, BENCHMARKS "Missions on both workers".)"""
     if not hasattr(config, "workerinput"):  # not an xdist worker: the order stays as it is
         return
     for item in items:
-        item.add_marker(pytest.mark.xdist_group(group_of(item)))
+        group = MISSIONS if flies_a_mission(item) else item.nodeid.split("::")[0]
+        item.add_marker(pytest.mark.xdist_group(group))
     items.sort(key=lambda item: not flies_a_mission(item))  # stable: the missions first
 
 
