@@ -183,14 +183,20 @@ def degradation(run_dir: Path, coord: Mapping[str, Any] | None, world: Mapping[s
     changes = list(record.get("role_changes", []))
     invalid = int(record.get("invalid_presence", 0) or 0)
     silences, failsafes, counted = bounds_fired(world, log)
+    late = (world or {}).get("late_frames")
+    late = late if isinstance(late, int) else None
     launcher = [{k: v for k, v in e.items() if k != "wall_s"} for e in launcher_events(run_dir)]
     section: dict[str, Any] = {"losses": losses, "role_changes": changes,
                                "invalid_presence": invalid, "silences": silences,
                                "failsafes": failsafes, "world_silences": counted,
-                               "launcher": launcher}
+                               "late_frames": late, "launcher": launcher}
     reasons = [_loss(x) for x in losses] + [_role_change(x) for x in changes]
     reasons += [why for _, why in bound_sentences(silences, counted, log)]
     reasons += [_failsafe(x) for x in failsafes]
+    if late:
+        reasons.append(f"{_count(late, 'paced frame', 'paced frames')} flown without the "
+                       "agent's command of that frame (it missed the frame's slot of wall "
+                       "time; the world flew its earlier command's reference)")
     if invalid:
         reasons.append(f"{_count(invalid, 'liveliness token', 'liveliness tokens')} of no "
                        "identity of the mission ignored by the coordinator")
@@ -238,6 +244,8 @@ def verdict(outcome: str, reasons: Sequence[str], section: Mapping[str, Any],
     for what, names in by_what.items():
         label = {"stopped": "stopped by the launcher"}.get(what, what)
         parts.append(f"{label}: {', '.join(names)}")
+    if section.get("late_frames"):
+        parts.append(_count(section["late_frames"], "late paced frame", "late paced frames"))
     if section.get("invalid_presence"):
         parts.append(_count(section["invalid_presence"], "invalid liveliness token",
                             "invalid liveliness tokens"))

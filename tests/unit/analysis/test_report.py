@@ -145,7 +145,8 @@ def write_run(run_dir: Path) -> None:
 FLOWN = 2 * math.sqrt(1.25) + 0.38 + math.sqrt(0.52 ** 2 + 0.1 ** 2)
 OPTIMAL = math.sqrt(2.9 ** 2 + 0.1 ** 2)
 NOTHING_DEGRADED = {"losses": [], "role_changes": [], "invalid_presence": 0, "silences": [],
-                    "failsafes": [], "world_silences": None, "launcher": []}
+                    "failsafes": [], "world_silences": None, "late_frames": None,
+                    "launcher": []}
 TIMING: dict[str, Any] = {
     "wall_time_s": 8.0, "real_time_factor": 2.5,
     "planning": {"median_ms": 3.0, "p95_ms": 8.8}, "merge_ms_median": 0.412,
@@ -430,7 +431,7 @@ def test_a_degraded_run_names_every_loss_rejoin_bound_and_stop(tmp_path: Path,
                      {"drone": "d3", "silent_at_s": 7.9, "back_at_s": None,
                       "detail": "no command for 0.5 s"}],
         "failsafes": [{"drone": "d3", "at_s": 8.1, "landed_at_s": 15.0}],
-        "world_silences": 2,
+        "world_silences": 2, "late_frames": None,
         "launcher": [{k: v for k, v in e.items() if k != "wall_s"} for e in LAUNCHER_EVENTS]}
     assert report["timing"]["launcher"] == [  # the launcher's wall times, apart
         {"process": "agent-d3", "what": "died", "wall_s": 3.1},
@@ -520,3 +521,18 @@ def test_a_contact_between_two_drones_counts_once_apart_from_trunk_contacts() ->
     out = safety_figures(world)
     assert out["contacts"] == {"tree": 1, "drone": 2, "person": 0, "ground": 1}
     assert out["min_trunk_clearance_m"] == 0.2 and out["separation"] is None
+
+
+def test_paced_frames_flown_without_their_own_command_make_the_run_degraded(tmp_path: Path
+                                                                           ) -> None:
+    from scripts.analysis.degradation import degradation, verdict
+
+    section, reasons = degradation(tmp_path, None, {"late_frames": 3}, None)
+    assert section["late_frames"] == 3
+    assert reasons == ["3 paced frames flown without the agent's command of that frame (it "
+                       "missed the frame's slot of wall time; the world flew its earlier "
+                       "command's reference)"]
+    assert verdict("complete", reasons, section) == "complete, degraded: 3 late paced frames"
+    section, reasons = degradation(tmp_path, None, {"late_frames": 0}, None)
+    assert reasons == [] and verdict("complete", reasons, section) == "complete"
+
