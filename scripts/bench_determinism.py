@@ -35,6 +35,7 @@ from pathlib import Path
 from typing import Any
 
 from scripts.analysis.fingerprint import recording_digests, report_digest
+from scripts.busy import busy_loops
 
 ROOT = Path(__file__).resolve().parent.parent
 FLAGS = ("--no-dashboard", "--no-figures")
@@ -94,13 +95,9 @@ def beside_hogs(seed: int, hogs: int, scratch: Path) -> dict[str, Any]:
     and recording, and no drone lost?"""
     runs: dict[str, dict[str, Any]] = {}
     for label, n in (("alone", 0), (f"beside {hogs} hogs", hogs)):
-        loops = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n)]
-        try:
-            run_dir = scratch / f"hogs{n}"
+        run_dir = scratch / f"hogs{n}"
+        with busy_loops(n):
             mission, report = fly(ROOT, seed, run_dir)
-        finally:
-            for loop in loops:
-                loop.kill()
         runs[label] = {"report": report_digest(report, mission),
                        "recording": recording_digests(run_dir, mission),
                        "outcome": report["outcome"], "coverage_time_s": report["coverage_time_s"],

@@ -12,14 +12,12 @@ largest), its hard contacts, the frames the world flew without the frame's own c
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import os
 import subprocess
 import sys
 import tempfile
 import uuid
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -27,23 +25,12 @@ import numpy as np
 from common.codec import decode
 from common.messages import DroneState
 from coordinator.recording import read_recording
+from scripts.busy import busy_loops
 
 ROOT = Path(__file__).resolve().parent.parent
 MISSION = ("--no-dashboard", "--no-figures", "--drones", "1", "--set", "forest.width_m=6",
            "--set", "forest.height_m=6", "--set", "forest.trees=4", "--set", "forest.persons=0",
            "--set", "rescuers=0", "--realtime", "1")
-
-
-@contextlib.contextmanager
-def hogs(n: int) -> Iterator[None]:
-    """``n`` busy loops beside the mission, each taking a core when it can."""
-    procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n)]
-    try:
-        yield
-    finally:
-        for p in procs:
-            p.kill()
-            p.wait()
 
 
 def fly(tree: Path, run_dir: Path) -> dict[str, float | int | str | None]:
@@ -78,7 +65,7 @@ def main(argv: list[str] | None = None) -> int:
         for n in args.hogs:
             for run in range(args.runs):
                 for name, tree in trees:
-                    with hogs(n):
+                    with busy_loops(n):
                         row = {"tree": name, "hogs": n, "run": run,
                                **fly(tree, Path(tmp) / f"{name}{n}-{run}")}
                     rows.append(row)

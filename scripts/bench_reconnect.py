@@ -23,6 +23,7 @@ from collections.abc import Callable
 
 import zenoh
 
+from scripts.busy import busy_loops
 from scripts.netlab.netns import can_make_namespaces, hosts, ip
 from scripts.secure.zenoh_files import LINK_TX, RETRY
 
@@ -132,13 +133,8 @@ def main(argv: list[str] | None = None) -> int:
     if reason is not None:
         print(f"bench_reconnect: {reason}", file=sys.stderr)
         return 2
-    loops = [subprocess.Popen([sys.executable, "-c", "while True: pass"])
-             for _ in range(args.hogs)]
-    try:
+    with busy_loops(args.hogs):
         rows = measure(args.cuts, args.cut_s, args.clients)
-    finally:
-        for loop in loops:
-            loop.kill()
     back = [b for row in rows for b in row["back"]]
     missing = sum(args.clients - len(row["back"]) for row in rows)
     if back:

@@ -10,7 +10,7 @@ command's reference with the controller, braking to rest along the way it led on
 (``common.trajectory.Braking``); after ``sim.failsafe_after`` such frames the world flies the
 failsafe (brake there or hold, then land).
 With a coordinator the world holds its tick of every tick's frame before flying that frame
-(``common.ticks``). Real-time mode does not wait: it paces frames to the wall clock times
+(``common.ticks``). Real-time mode paces frames to the wall clock times
 ``sim.realtime_factor``: it waits for each frame's commands no longer than the frame's slot
 of wall time and uses the newest ones; one that answers an earlier frame is flown as its
 reference on the state of now. The run ends when stopped, at
@@ -377,14 +377,13 @@ class WorldNode:
         cfg = self.cfg
         for d, link in self.links.items():
             i = self.index[d]
-            paced_late = not cfg.sim.lockstep and link.present and link.cmd_frame < self.frame
-            self.late_frames += paced_late
+            late = not cfg.sim.lockstep and link.cmd_frame < self.frame
+            self.late_frames += late and link.present
             if link.fresh:
                 link.fresh, link.missed = False, 0
                 if link.failsafe is not None:
                     link.failsafe = None
                     self.event(EventKind.AGENT_BACK, d, "agent flies its drone again")
-                late = not cfg.sim.lockstep and link.cmd_frame < self.frame
                 self.physics.set_rpm(i, self._fly_reference(i, link) if late and link.braking
                                      else link.rpm)
                 if link.release:
@@ -466,7 +465,7 @@ class WorldNode:
         self.wait_for_agents(stop)
         self.event(EventKind.STARTED, detail=f"{len(self.ids)} drones, "
                    f"{'lockstep' if self.cfg.sim.lockstep else 'real time'}")
-        wall0 = self.paced_start = self.clock()
+        self.paced_start = self.clock()
         factor = self.cfg.sim.realtime_factor
         while (not stop.is_set() and self.sim_time < self.cfg.sim.max_sim_time_s
                and not self.mission_over):
@@ -474,7 +473,7 @@ class WorldNode:
             if self.heartbeat is not None:
                 self.heartbeat.progress(self.frame)
             if not self.cfg.sim.lockstep:
-                ahead = wall0 + self.sim_time / factor - self.clock()
+                ahead = self.paced_start + self.sim_time / factor - self.clock()
                 if ahead > 0:
                     stop.wait(ahead)
         self.event(EventKind.STOPPED, detail=f"at {self.sim_time:.2f} s sim time")
